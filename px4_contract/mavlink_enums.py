@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["MavAutopilot", "MavCmd", "MavFrame", "MavLandedState", "MavModeFlag", "MavResult", "MavState", "MavType"]
+__all__ = ["MavAutopilot", "MavCmd", "MavFrame", "MavLandedState", "MavMissionResult", "MavMissionType", "MavModeFlag",
+           "MavResult", "MavState", "MavType"]
 
 
 class MavResult(enum.IntEnum):
@@ -28,19 +29,30 @@ class MavResult(enum.IntEnum):
 
 
 class MavCmd(enum.IntEnum):
-    """MAV_CMD values sent with COMMAND_LONG."""
+    """MAV_CMD values: commands (COMMAND_LONG/INT) and mission items (MISSION_ITEM_INT)."""
 
+    NAV_WAYPOINT = 16
+    NAV_LOITER_UNLIM = 17
     NAV_RETURN_TO_LAUNCH = 20
     NAV_LAND = 21
     NAV_TAKEOFF = 22
+    DO_ORBIT = 34
     DO_SET_MODE = 176
     DO_FLIGHTTERMINATION = 185
     DO_REPOSITION = 192
+    DO_SET_MISSION_CURRENT = 224
+    MISSION_START = 300
     COMPONENT_ARM_DISARM = 400
     GET_HOME_POSITION = 410
     SET_MESSAGE_INTERVAL = 511
     REQUEST_MESSAGE = 512
     REQUEST_AUTOPILOT_CAPABILITIES = 520
+    NAV_FENCE_RETURN_POINT = 5000
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+    NAV_FENCE_CIRCLE_INCLUSION = 5003
+    NAV_FENCE_CIRCLE_EXCLUSION = 5004
+    NAV_RALLY_POINT = 5100
 
 
 class MavType(enum.IntEnum):
@@ -91,7 +103,42 @@ class MavLandedState(enum.IntEnum):
 
 
 class MavFrame(enum.IntEnum):
+    GLOBAL = 0
     LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
     LOCAL_OFFSET_NED = 7
     BODY_NED = 8
     BODY_OFFSET_NED = 9
+
+
+class MavMissionType(enum.IntEnum):
+    """MAV_MISSION_TYPE: which of a vehicle's three plans a mission-protocol message is about."""
+
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255  # MISSION_CLEAR_ALL only
+
+
+class MavMissionResult(enum.IntEnum):
+    """MAV_MISSION_RESULT, carried in MISSION_ACK.type."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15

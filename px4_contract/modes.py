@@ -80,6 +80,7 @@ class FlightMode(IntEnum):
     AUTO_MISSION = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.MISSION << SUB_MODE_SHIFT)
     AUTO_RTL = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.RTL << SUB_MODE_SHIFT)
     AUTO_LAND = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.LAND << SUB_MODE_SHIFT)
+    POSCTL_ORBIT = (MainMode.POSCTL << MAIN_MODE_SHIFT) | (PosctlSubMode.ORBIT << SUB_MODE_SHIFT)
 
     @property
     def main(self) -> MainMode:
@@ -93,11 +94,14 @@ class FlightMode(IntEnum):
 def flight_mode_from_custom(custom_mode: int) -> FlightMode | None:
     """The named mode for a HEARTBEAT.custom_mode (or DO_SET_MODE main/sub), None if unknown.
 
-    Main modes without sub modes (everything but AUTO) ignore the sub byte, as PX4 does for
-    POSCTL's sub modes; AUTO with sub mode 0 is not a mode.
+    Main modes without sub modes (everything but AUTO and POSCTL) ignore the sub byte; POSCTL
+    keeps its ORBIT sub mode (PX4 reports Orbit as POSCTL/ORBIT) and reads any other sub mode as
+    plain POSCTL; AUTO with sub mode 0 is not a mode.
     """
     main, sub = decode_custom_mode(custom_mode)
-    if main != MainMode.AUTO:
+    if main == MainMode.POSCTL:
+        sub = sub if sub == PosctlSubMode.ORBIT else 0
+    elif main != MainMode.AUTO:
         sub = 0
     try:
         return FlightMode(encode_custom_mode(main, sub))

@@ -15,8 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from px4_contract import PARAMS_BY_NAME, DllAction, FlightMode, GeofenceAction, OffboardLossAction
+from vehicles import geofence
 from vehicles.backend import MotorState
 from vehicles.mav_enums import LandedState, MavResult
+from vehicles.mission_exec import Leg, LegKind, MissionRun, Orbit, orbit_setpoint
 
 TAKEOFF_REACHED_M = 0.3
 TOOK_OFF_AGL_M = 0.5
@@ -24,6 +26,7 @@ LANDED_AGL_M = 0.2
 LANDED_SPEED_M_S = 0.5
 LANDED_HOLD_S = 0.3
 OFFBOARD_MIN_RATE_HZ = 2.0
+FENCE_CHECK_PERIOD_S = 0.1   # the geofence is checked at 10 Hz
 NAN3 = np.full(3, math.nan)
 NAN3.flags.writeable = False
 
@@ -84,6 +87,12 @@ class Commander:
         self.gcs_last_hb: float | None = None
         self.dll_active = False
         self.geofence_active = False
+        self.fence: geofence.Fence | None = None       # the uploaded FENCE plan, in local NED
+        self._fence_next_t = 0.0
+        self.mission_legs: list[Leg] | None = None     # set by the surface from the MISSION plan
+        self.mission_run: MissionRun | None = None
+        self.mission_reached: list[int] = []           # items reached, for MISSION_ITEM_REACHED
+        self.orbit: Orbit | None = None
         self.events: list[str] = []      # failsafe log, for tests and STATUSTEXT later
 
     # ---- inputs -------------------------------------------------------------------------
@@ -150,6 +159,10 @@ class Commander:
             return self.land(pos, yaw)
         elif mode == FlightMode.AUTO_RTL:
             return self.rtl(pos, yaw)
+        elif mode == FlightMode.AUTO_MISSION:
+            return self.start_mission(None, pos, yaw)
+        elif mode == FlightMode.POSCTL_ORBIT:
+            self.orbit = None            # switched to without DO_ORBIT: sit idle (hold), as PX4
         elif mode not in (FlightMode.AUTO_LOITER, FlightMode.POSCTL):
             return MavResult.UNSUPPORTED
         self._enter_hold(pos, yaw)
@@ -175,6 +188,27 @@ class Commander:
         hold = np.where(np.isnan(target_ned), pos, target_ned)
         self._enter_hold(hold, yaw if math.isnan(yaw_rad) else yaw_rad)
         self.mode = FlightMode.AUTO_LOITER
+        return MavResult.ACCEPTED
+
+    def start_mission(self, first_index: int | None, pos, yaw: float) -> MavResult:
+        """AUTO.MISSION from ``first_index`` (None: where the mission stood); refused without a
+        mission, as PX4 refuses the mode."""
+        if self.terminated or not self.mission_legs:
+            return MavResult.DENIED
+        if first_index is None:
+            first_index = self.mission_run.index if self.mission_run and not self.mission_run.finished else 0
+        self.mission_run = MissionRun(self.mission_legs, first_index)
+        self._enter_hold(pos, yaw)
+        self.mode = FlightMode.AUTO_MISSION
+        return MavResult.ACCEPTED
+
+    def start_orbit(self, orbit: Orbit, pos, yaw: float) -> MavResult:
+        """DO_ORBIT: PX4's Orbit mode, only for a vehicle in the air."""
+        if self.terminated or not self.armed or self.landed:
+            return MavResult.DENIED
+        self.orbit = orbit
+        self._enter_hold(pos, yaw)
+        self.mode = FlightMode.POSCTL_ORBIT
         return MavResult.ACCEPTED
 
     def land(self, pos, yaw: float) -> MavResult:
@@ -219,6 +253,28 @@ class Commander:
         elif action == "disarm":
             self._disarm(why)
 
+    def fence_breached(self, pos) -> bool:
+        p = self.params
+        if self.fence is not None and not geofence.inside(self.fence, float(pos[0]), float(pos[1])):
+            return True
+        return self.home_set and geofence.limits_breached(pos, self.home_ned, float(p["GF_MAX_HOR_DIST"]),
+                                                          float(p["GF_MAX_VER_DIST"]))
+
+    def _check_geofence(self, pos, yaw: float) -> None:
+        """GF_ACTION once per breach (PX4: 0 none, 1 warning, 2 hold, 3 return, 4 terminate, 5 land)."""
+        breach = self.fence_breached(pos)
+        if breach and not self.geofence_active:
+            self.geofence_active = True
+            action = int(self.params["GF_ACTION"])
+            if action == GeofenceAction.WARNING:
+                self.events.append("geofence violated")
+            name = {GeofenceAction.HOLD: "hold", GeofenceAction.RETURN: "rtl",
+                    GeofenceAction.TERMINATE: "terminate", GeofenceAction.LAND: "land"}.get(action)
+            if name:
+                self._failsafe(name, "geofence", pos, yaw)
+        elif not breach:
+            self.geofence_active = False
+
     # ---- the periodic update ------------------------------------------------------------
     def update(self, t: float, pos, vel, yaw: float, agl: float, home_alt_amsl: float) -> tuple:
         """Returns (motor, pos_sp(3), vel_ff(3), yaw_sp, yawrate_sp, z_up_limit)."""
@@ -254,21 +310,10 @@ class Commander:
                           DllAction.TERMINATE: "terminate", DllAction.DISARM: "disarm"}.get(int(p["NAV_DLL_ACT"]))
                 if action:
                     self._failsafe(action, "data link loss", pos, yaw)
-            # geofence
-            if self.home_set and self.armed:
-                hor = math.hypot(pos[0] - self.home_ned[0], pos[1] - self.home_ned[1])
-                up = self.home_ned[2] - pos[2]
-                breach = (p["GF_MAX_HOR_DIST"] > 0 and hor > p["GF_MAX_HOR_DIST"]) or (
-                    p["GF_MAX_VER_DIST"] > 0 and up > p["GF_MAX_VER_DIST"])
-                if breach and not self.geofence_active:
-                    self.geofence_active = True
-                    action = {GeofenceAction.HOLD: "hold", GeofenceAction.RETURN: "rtl",
-                              GeofenceAction.TERMINATE: "terminate", GeofenceAction.LAND: "land",
-                              }.get(int(p["GF_ACTION"]))
-                    if action:
-                        self._failsafe(action, "geofence", pos, yaw)
-                elif not breach:
-                    self.geofence_active = False
+            # geofence: the uploaded fence and GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home
+            if t >= self._fence_next_t:
+                self._fence_next_t = t + FENCE_CHECK_PERIOD_S
+                self._check_geofence(pos, yaw)
             # auto-disarm
             if self.armed and self.landed and self._landed_since is not None:
                 if self.took_off:
@@ -313,6 +358,14 @@ class Commander:
             if self.rtl_phase == 2:   # land at home
                 pos_sp = np.array([self.home_ned[0], self.home_ned[1], math.nan])
                 vel_ff = np.array([0.0, 0.0, float(p["MPC_LAND_SPEED"])])
+        elif mode == FlightMode.AUTO_MISSION and self.mission_run is not None:
+            pos_sp, vel_ff, wants_up = self._mission_step(t, pos, yaw)
+        elif mode == FlightMode.POSCTL_ORBIT:
+            if self.orbit is None:
+                pos_sp = self.hold_ned
+            else:
+                pos_sp, vel_ff, yaw_sp = orbit_setpoint(self.orbit, pos, yaw)
+                self.hold_yaw = yaw_sp
         elif mode == FlightMode.OFFBOARD and self.setpoint is not None:
             sp = self.setpoint
             pos_sp = sp.pos_ned
@@ -329,10 +382,36 @@ class Commander:
             return MotorState.IDLE, pos_sp, vel_ff, yaw_sp, yawrate_sp, z_up
         if self.landed:
             self.landed_state = LandedState.TAKEOFF
-        elif mode == FlightMode.AUTO_LAND or (mode == FlightMode.AUTO_RTL and self.rtl_phase == 2):
+        elif mode == FlightMode.AUTO_LAND or (mode == FlightMode.AUTO_RTL and self.rtl_phase == 2) or (
+                mode == FlightMode.AUTO_MISSION and math.isnan(pos_sp[2])):
             self.landed_state = LandedState.LANDING
         elif mode == FlightMode.AUTO_TAKEOFF:
             self.landed_state = LandedState.TAKEOFF
         else:
             self.landed_state = LandedState.IN_AIR
         return MotorState.FLY, pos_sp, vel_ff, yaw_sp, yawrate_sp, z_up
+
+    def _mission_step(self, t: float, pos, yaw: float) -> tuple:
+        """One step of AUTO.MISSION: (pos_sp, vel_ff, wants_up); RTL items hand over to RTL and
+        the end of the mission to hold, as PX4's navigator does."""
+        run = self.mission_run
+        guidance, reached = run.step(t, pos, self.landed)
+        self.mission_reached.extend(reached)
+        if guidance.rtl:
+            if self.rtl(pos, yaw) != MavResult.ACCEPTED:
+                self.land(pos, yaw)
+            return self.hold_ned, NAN3, False
+        if guidance.kind is None:
+            self._enter_hold(pos if self.landed else guidance.pos_sp_ned, yaw)
+            self.mode = FlightMode.AUTO_LOITER
+            self.events.append("mission finished")
+            return self.hold_ned, NAN3, False
+        pos_sp = guidance.pos_sp_ned
+        vel_ff = NAN3
+        if guidance.descend:
+            pos_sp = np.array([pos_sp[0], pos_sp[1], math.nan])
+            vel_ff = np.array([0.0, 0.0, float(self.params["MPC_LAND_SPEED"])])
+        wants_up = bool(math.isfinite(pos_sp[2]) and pos_sp[2] < pos[2] - 0.2)
+        if guidance.kind == LegKind.TAKEOFF:
+            self.hold_ned = np.array(pos_sp, dtype=float)
+        return pos_sp, vel_ff, wants_up

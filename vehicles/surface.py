@@ -20,6 +20,7 @@ from px4_contract import flight_mode_from_custom
 from vehicles.commander import Commander, OffboardSetpoint, Params
 from vehicles.link import MavLink
 from vehicles.mav_enums import FORCE_DISARM_MAGIC, MAV_TYPE_GCS, MavCmd, MavFrame, MavResult, ModeFlag
+from vehicles.mission_service import MISSION_COMMANDS, MISSION_MSG_IDS, MissionService
 from vehicles.telemetry import BUILDERS, TELEMETRY_PROFILES, Streams
 
 if TYPE_CHECKING:
@@ -36,6 +37,7 @@ class VehicleSurface:
         self.sysid = sysid
         self.params = params
         self.commander = Commander(slot, sysid, params)
+        self.missions = MissionService(self)
         self.api: MavLink | None = None
         self.gcs: MavLink | None = None
         phase = (slot * 0.0137) % 1.0
@@ -90,11 +92,13 @@ class VehicleSurface:
                     value = decode_param_value(msg.param_value, spec.type)
                     self.params.set(name, value)
                     self._send_param(link, [p.name for p in PARAMS].index(name))
+        elif mid in MISSION_MSG_IDS:
+            self.missions.handle(link, msg)
         elif mid == M.MAVLINK_MSG_ID_TIMESYNC:
             if msg.tc1 == 0:
                 link.send(M.MAVLink_timesync_message(int(self.t * 1e9), msg.ts1))
         elif mid in (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_RADIO_STATUS,
-                     M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST, M.MAVLINK_MSG_ID_MANUAL_CONTROL):
+                     M.MAVLINK_MSG_ID_MANUAL_CONTROL):
             pass
         else:
             link.counters.unknown += 1
@@ -216,6 +220,8 @@ class VehicleSurface:
             if p[0] > 0.5:
                 return c.terminate(), None
             return MavResult.ACCEPTED, None
+        if command in MISSION_COMMANDS:
+            return self.missions.command(command, p), None
         if command == MavCmd.SET_MESSAGE_INTERVAL:
             mid = int(p[0])
             if mid not in BUILDERS:
@@ -242,6 +248,7 @@ class VehicleSurface:
                 for link in self.links():
                     link.send(msg)
             self._events_reported = len(events)
+        self.missions.send_due(t)
         for link in self.links():
             streams = self.streams[link.name]
             if t < streams.earliest:

@@ -105,7 +105,8 @@ def _heartbeat(v: VehicleSurface):
     base = ModeFlag.CUSTOM_MODE_ENABLED
     if c.armed:
         base |= ModeFlag.SAFETY_ARMED
-    if c.mode in (FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LAND, FlightMode.AUTO_RTL):
+    if c.mode in (FlightMode.AUTO_LOITER, FlightMode.AUTO_TAKEOFF, FlightMode.AUTO_LAND, FlightMode.AUTO_RTL,
+                  FlightMode.AUTO_MISSION):
         base |= ModeFlag.AUTO_ENABLED | ModeFlag.GUIDED_ENABLED | ModeFlag.STABILIZE_ENABLED
     elif c.mode == FlightMode.OFFBOARD:
         base |= ModeFlag.GUIDED_ENABLED | ModeFlag.STABILIZE_ENABLED
@@ -196,7 +197,8 @@ def _gps_origin(v):
 
 def _autopilot_version(v):
     caps = (Capability.MISSION_FLOAT | Capability.PARAM_FLOAT | Capability.MISSION_INT | Capability.COMMAND_INT
-            | Capability.PARAM_ENCODE_BYTEWISE | Capability.SET_POSITION_TARGET_LOCAL_NED | Capability.MAVLINK2)
+            | Capability.PARAM_ENCODE_BYTEWISE | Capability.SET_POSITION_TARGET_LOCAL_NED | Capability.MAVLINK2
+            | Capability.MISSION_FENCE | Capability.MISSION_RALLY)
     return M.MAVLink_autopilot_version_message(
         int(caps), PX4_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x5357, 0x4743, 0x5357000000 + v.sysid)
 

@@ -1,0 +1,246 @@
+"""Flying an uploaded mission (AUTO.MISSION) and an orbit (Orbit mode), as pure state machines.
+
+``legs_from_items`` turns the stored MISSION plan into legs in the vehicle's local NED;
+``MissionRun.step`` says, once per outer-loop period, what the vehicle should track for the
+current leg and which items it has just reached (the commander sends MISSION_ITEM_REACHED and
+MISSION_CURRENT for them). Items (MAVLink common, MAV_CMD): NAV_WAYPOINT (param1 hold time s,
+param2 acceptance radius m), NAV_LOITER_UNLIM, NAV_TAKEOFF (altitude z), NAV_LAND (lat/lon, or 0/0
+for "here"), NAV_RETURN_TO_LAUNCH. Positions are global (frames GLOBAL[_INT] AMSL,
+GLOBAL_RELATIVE_ALT[_INT] above home); other items are refused on upload as UNSUPPORTED.
+
+``orbit_setpoint`` is PX4's Orbit mode for multicopters (docs.px4.io, "Orbit (Multicopter)"):
+circle a centre at a radius (positive: clockwise seen from above), at a tangential speed of at
+most 10 m/s and at most 2 m/s^2 of centripetal acceleration, by default facing the centre.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from px4_contract.mavlink_enums import MavCmd, MavFrame, MavMissionResult
+from vehicles.mission_protocol import MissionItem
+
+DEFAULT_ACCEPTANCE_M = 2.0  # PX4's NAV_ACC_RAD is 10 m; a multicopter mission is flown tighter here
+ALT_ACCEPTANCE_M = 0.8  # PX4's NAV_MC_ALT_RAD
+TAKEOFF_REACHED_M = 0.3
+ORBIT_RADIUS_MIN_M = 1.0
+ORBIT_RADIUS_MAX_M = 100.0
+ORBIT_SPEED_MAX_M_S = 10.0
+ORBIT_CENTRIPETAL_MAX_M_S2 = 2.0
+ORBIT_DEFAULT_SPEED_M_S = 1.0
+
+GLOBAL_AMSL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
+GLOBAL_RELATIVE_FRAMES = frozenset({MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
+GLOBAL_FRAMES = GLOBAL_AMSL_FRAMES | GLOBAL_RELATIVE_FRAMES
+NAV_WITH_POSITION = frozenset({MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND})
+MISSION_COMMANDS = NAV_WITH_POSITION | {MavCmd.NAV_RETURN_TO_LAUNCH}
+
+
+def check_global(item: MissionItem) -> MavMissionResult:
+    """A global item's frame and coordinates (degrees * 1e7 within range, z finite)."""
+    if item.frame not in GLOBAL_FRAMES:
+        return MavMissionResult.UNSUPPORTED_FRAME
+    if not -900_000_000 <= item.x <= 900_000_000:
+        return MavMissionResult.INVALID_PARAM5_X
+    if not -1_800_000_000 <= item.y <= 1_800_000_000:
+        return MavMissionResult.INVALID_PARAM6_Y
+    if not math.isfinite(item.z):
+        return MavMissionResult.INVALID_PARAM7
+    return MavMissionResult.ACCEPTED
+
+
+def check_mission_item(item: MissionItem) -> MavMissionResult:
+    if item.command not in MISSION_COMMANDS:
+        return MavMissionResult.UNSUPPORTED
+    if item.command in NAV_WITH_POSITION:
+        result = check_global(item)
+        if result != MavMissionResult.ACCEPTED:
+            return result
+    if item.command == MavCmd.NAV_WAYPOINT:
+        if not (math.isfinite(item.param1) and item.param1 >= 0):
+            return MavMissionResult.INVALID_PARAM1
+        if not (math.isfinite(item.param2) and item.param2 >= 0):
+            return MavMissionResult.INVALID_PARAM2
+    return MavMissionResult.ACCEPTED
+
+
+class LegKind(enum.Enum):
+    WAYPOINT = "waypoint"
+    LOITER = "loiter"
+    TAKEOFF = "takeoff"
+    LAND = "land"
+    RTL = "rtl"
+
+
+@dataclass(frozen=True, eq=False)
+class Leg:
+    seq: int
+    kind: LegKind
+    target_ned: np.ndarray  # (3,) local NED; NaN components: where the vehicle is when the leg starts
+    hold_s: float = 0.0
+    acceptance_m: float = DEFAULT_ACCEPTANCE_M
+
+
+# (lat_deg, lon_deg, alt_amsl_m) -> local NED (3,), NaN in, NaN out per component
+ToNed = Callable[[float, float, float], np.ndarray]
+
+
+def legs_from_items(items: Sequence[MissionItem], to_ned: ToNed, home_alt_amsl_m: float) -> list[Leg]:
+    legs = []
+    for item in items:
+        if item.command == MavCmd.NAV_RETURN_TO_LAUNCH:
+            legs.append(Leg(item.seq, LegKind.RTL, np.full(3, math.nan)))
+            continue
+        lat, lon = item.x * 1e-7, item.y * 1e-7
+        if item.x == 0 and item.y == 0:  # 0/0: "here" (PX4 reads it so for take-off and land)
+            lat = lon = math.nan
+        alt = item.z + home_alt_amsl_m if item.frame in GLOBAL_RELATIVE_FRAMES else item.z
+        target = np.asarray(to_ned(lat, lon, alt), dtype=float)
+        if item.command == MavCmd.NAV_WAYPOINT:
+            accept = item.param2 if item.param2 > 0 else DEFAULT_ACCEPTANCE_M
+            legs.append(Leg(item.seq, LegKind.WAYPOINT, target, float(item.param1), float(accept)))
+        elif item.command == MavCmd.NAV_LOITER_UNLIM:
+            legs.append(Leg(item.seq, LegKind.LOITER, target))
+        elif item.command == MavCmd.NAV_TAKEOFF:
+            target[:2] = math.nan  # a multicopter climbs where it stands
+            legs.append(Leg(item.seq, LegKind.TAKEOFF, target))
+        elif item.command == MavCmd.NAV_LAND:
+            target[2] = math.nan
+            legs.append(Leg(item.seq, LegKind.LAND, target))
+    return legs
+
+
+@dataclass(frozen=True, eq=False)
+class Guidance:
+    """What the current leg wants: a position setpoint (NaN: not controlled), a descent, RTL."""
+
+    kind: LegKind | None  # None: the mission is over
+    pos_sp_ned: np.ndarray
+    descend: bool = False
+    rtl: bool = False
+
+
+class MissionRun:
+    """The current leg and its progress. ``step`` returns (guidance, seqs reached this step)."""
+
+    def __init__(self, legs: Sequence[Leg], start_index: int = 0) -> None:
+        self.legs = list(legs)
+        self.index = max(0, min(start_index, len(self.legs)))
+        self._target: np.ndarray | None = None
+        self._arrived_s: float | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.index >= len(self.legs)
+
+    @property
+    def current_seq(self) -> int:
+        return self.legs[self.index].seq if not self.finished else (self.legs[-1].seq + 1 if self.legs else 0)
+
+    def _resolve(self, leg: Leg, pos: np.ndarray) -> np.ndarray:
+        if self._target is None:
+            self._target = np.where(np.isnan(leg.target_ned), pos, leg.target_ned)
+            if leg.kind == LegKind.LAND:
+                self._target[2] = math.nan
+        return self._target
+
+    def _advance(self) -> None:
+        self.index += 1
+        self._target = None
+        self._arrived_s = None
+
+    def step(self, t_s: float, pos_ned: np.ndarray, landed: bool) -> tuple[Guidance, list[int]]:
+        reached: list[int] = []
+        while not self.finished:
+            leg = self.legs[self.index]
+            target = self._resolve(leg, pos_ned)
+            if leg.kind == LegKind.RTL:
+                reached.append(leg.seq)
+                self._advance()
+                return Guidance(LegKind.RTL, target, rtl=True), reached
+            if leg.kind == LegKind.TAKEOFF:
+                if pos_ned[2] - target[2] > TAKEOFF_REACHED_M:  # still below the take-off height
+                    return Guidance(leg.kind, target), reached
+            elif leg.kind == LegKind.LAND:
+                hor = math.hypot(pos_ned[0] - target[0], pos_ned[1] - target[1])
+                if not landed:
+                    if hor > leg.acceptance_m:  # get above the landing point first, then descend
+                        return Guidance(leg.kind, np.array([target[0], target[1], pos_ned[2]])), reached
+                    return Guidance(leg.kind, target, descend=True), reached
+            elif leg.kind == LegKind.LOITER:
+                return Guidance(leg.kind, target), reached
+            else:  # WAYPOINT
+                hor = math.hypot(pos_ned[0] - target[0], pos_ned[1] - target[1])
+                if hor > leg.acceptance_m or abs(pos_ned[2] - target[2]) > ALT_ACCEPTANCE_M:
+                    return Guidance(leg.kind, target), reached
+                if self._arrived_s is None:
+                    self._arrived_s = t_s
+                if t_s - self._arrived_s < leg.hold_s:
+                    return Guidance(leg.kind, target), reached
+            reached.append(leg.seq)
+            last = target
+            self._advance()
+            if self.finished:
+                return Guidance(None, last), reached
+        return Guidance(None, np.array(pos_ned, dtype=float)), reached
+
+
+# --------------------------------------------------------------------------- orbit
+class OrbitYaw(enum.IntEnum):
+    """ORBIT_YAW_BEHAVIOUR (MAVLink common)."""
+
+    FRONT_TO_CENTER = 0
+    INITIAL_HEADING = 1
+    UNCONTROLLED = 2
+    FRONT_TANGENT = 3
+    RC_CONTROLLED = 4
+
+
+@dataclass(frozen=True, slots=True)
+class Orbit:
+    center_ne: tuple[float, float]
+    down_m: float  # altitude of the circle, local NED down
+    radius_m: float  # > 0: clockwise seen from above (north towards east), < 0: counter-clockwise
+    speed_m_s: float  # tangential, >= 0
+    yaw: OrbitYaw
+    initial_yaw_rad: float
+
+
+def make_orbit(center_ne: tuple[float, float], down_m: float, radius_m: float, speed_m_s: float, yaw: int,
+               initial_yaw_rad: float) -> Orbit:
+    """Clamp to what PX4's Orbit mode flies: 1 m <= |radius| <= 100 m, speed <= 10 m/s and
+    speed^2/radius <= 2 m/s^2; unknown yaw behaviours face the centre."""
+    r = math.copysign(min(max(abs(radius_m), ORBIT_RADIUS_MIN_M), ORBIT_RADIUS_MAX_M), radius_m or 1.0)
+    v = min(abs(speed_m_s), ORBIT_SPEED_MAX_M_S, math.sqrt(ORBIT_CENTRIPETAL_MAX_M_S2 * abs(r)))
+    try:
+        behaviour = OrbitYaw(int(yaw))
+    except ValueError:
+        behaviour = OrbitYaw.FRONT_TO_CENTER
+    return Orbit((float(center_ne[0]), float(center_ne[1])), float(down_m), r, v, behaviour, float(initial_yaw_rad))
+
+
+def orbit_setpoint(orbit: Orbit, pos_ned: np.ndarray, yaw_rad: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """(pos_sp (3,), vel_ff (3,), yaw_sp): the nearest point of the circle, the tangential
+    velocity there, and the heading the yaw behaviour asks for."""
+    cn, ce = orbit.center_ne
+    dn, de = pos_ned[0] - cn, pos_ned[1] - ce
+    theta = math.atan2(de, dn) if math.hypot(dn, de) > 1e-6 else 0.0
+    r = abs(orbit.radius_m)
+    direction = 1.0 if orbit.radius_m > 0 else -1.0
+    pos_sp = np.array([cn + r * math.cos(theta), ce + r * math.sin(theta), orbit.down_m])
+    tangent = direction * np.array([-math.sin(theta), math.cos(theta)])
+    vel_ff = np.array([tangent[0] * orbit.speed_m_s, tangent[1] * orbit.speed_m_s, 0.0])
+    if orbit.yaw == OrbitYaw.INITIAL_HEADING:
+        yaw = orbit.initial_yaw_rad
+    elif orbit.yaw == OrbitYaw.UNCONTROLLED:
+        yaw = yaw_rad
+    elif orbit.yaw == OrbitYaw.FRONT_TANGENT:
+        yaw = math.atan2(tangent[1], tangent[0])
+    else:
+        yaw = math.atan2(-de, -dn)
+    return pos_sp, vel_ff, yaw

@@ -555,6 +555,12 @@ class Link:
             self._tlog.write(rec.sysid, int((_UNIX_T0_S + self.clock.now()) * 1e6), buf)
         return True
 
+    def send(self, sysid: int, msg: MAVLinkMessage) -> bool:
+        """Send one message to ``sysid`` on its primary link, for protocol clients built on the
+        public API (``gcs.link.mission``); False for an unknown or duplicate vehicle or no link."""
+        rec, _ = self._commandable(sysid)
+        return rec is not None and self._send(rec, msg)
+
     def _commandable(self, sysid: int) -> tuple[VehicleRecord | None, str]:
         rec = self._vehicles.get(sysid)
         if rec is None:

@@ -25,7 +25,9 @@ from gcs.frames import GeoPoint
 from gcs.link import Fleet, Link, LinkConfig, LinkEvent
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import actions
-from gcs.loop.actions import GroupResult, KillMethod
+from gcs.loop.actions import ActionRow, GroupResult, KillMethod
+from gcs.loop.preflight import PreflightPolicy, PreflightReport
+from gcs.loop.preflight_io import check_all
 from gcs.loop.runner import LoopConfig, LoopSnapshot, SwarmLoop
 from gcs.types import CouzinParams, Environment, Tuning
 
@@ -38,6 +40,10 @@ class GcsConfig:
     loop: LoopConfig = field(default_factory=LoopConfig)
     reference: GeoPoint | None = None  # world NED origin; None: the first vehicle's origin
     speed_factor: float = 1.0
+    # failsafe parameters and fence set and checked before take-off; None: no pre-flight check
+    # (scripted peers that are no PX4); override_preflight: start even if a vehicle would not fail safe
+    preflight: PreflightPolicy | None = field(default_factory=PreflightPolicy)
+    override_preflight: bool = False
 
 
 class Gcs:
@@ -45,6 +51,8 @@ class Gcs:
         self._link = link
         self._loop = loop
         self._loop_task: asyncio.Task[None] | None = None
+        self._policy: PreflightPolicy | None = PreflightPolicy()
+        self._report = PreflightReport()
 
     @staticmethod
     def open(config: GcsConfig, *, params: CouzinParams, environment: Environment, tuning: Tuning,
@@ -55,7 +63,10 @@ class Gcs:
         link = Link(config.link, clock=clock, reference=config.reference, endpoint_factory=endpoint_factory)
         loop = SwarmLoop(link, params=params, environment=environment, tuning=tuning, source=source,
                          config=config.loop)
-        return Gcs(link, loop)
+        gcs = Gcs(link, loop)
+        gcs._policy = config.preflight
+        gcs._set_report(PreflightReport(override=config.override_preflight))
+        return gcs
 
     async def __aenter__(self) -> Self:
         await self.start()
@@ -126,15 +137,68 @@ class Gcs:
     async def arm_all(self, sysids: Sequence[int] | None = None) -> GroupResult:
         return await actions.arm_all(self._link, self._targets(sysids))
 
+    # ---------------------------------------------------------------- pre-flight
+    @property
+    def preflight(self) -> PreflightReport:
+        return self._report
+
+    def _set_report(self, report: PreflightReport) -> None:
+        self._report = report
+        self._loop.preflight = report  # the snapshots carry it to the console
+
+    async def preflight_all(self, sysids: Sequence[int] | None = None) -> PreflightReport:
+        """Read, set and check every vehicle's failsafe parameters and upload the scenario's
+        geofence into it (gcs.loop.preflight_io); the verdicts replace earlier ones."""
+        if self._policy is None:
+            return self._report
+        targets = self._targets(sysids)
+        fresh = await check_all(self._link, targets, self._loop.environment, self._policy)
+        kept = tuple(v for v in self._report.verdicts if v.sysid not in targets)
+        self._set_report(PreflightReport(tuple(sorted(kept + fresh.verdicts, key=lambda v: v.sysid)),
+                                         self._report.override))
+        return self._report
+
+    async def _ensure_preflight(self, targets: list[int]) -> None:
+        unchecked = [s for s in targets if self._report.verdict(s) is None]
+        if unchecked and self._policy is not None:
+            await self.preflight_all(unchecked)
+
+    async def override_preflight(self, *, confirm: bool) -> GroupResult:
+        """Let the swarm start although a vehicle would not fail safe (the operator confirmed)."""
+        if not confirm:
+            raise PermissionError("override_preflight starts vehicles that may not fail safe: confirm=True")
+        self._set_report(PreflightReport(self._report.verdicts, override=True))
+        rows = tuple(ActionRow(v.sysid, True, "overridden", v.reason) for v in self._report.refused())
+        return GroupResult("preflight override", rows)
+
+    def _preflight_refusal(self, action: str, targets: list[int]) -> GroupResult | None:
+        if self._policy is None or self._report.override:
+            return None
+        bad = {v.sysid: v for v in self._report.refused(targets)}
+        if not bad:
+            return None
+        line = self._report.describe(targets)
+        return GroupResult(action, tuple(
+            ActionRow(s, False, "preflight", bad[s].reason if s in bad else line) for s in targets))
+
     async def takeoff_all(self, alt_m: float, *, separation_m: float = 1.0, sysids: Sequence[int] | None = None,
                           timeout_s: float = 60.0) -> GroupResult:
+        """Pre-flight (once per vehicle: the fence goes into the vehicles before they leave the
+        ground), then NAV_TAKEOFF each to its own height."""
+        await self._ensure_preflight(self._targets(sysids))
         return await actions.takeoff_all(self._link, self._targets(sysids), alt_m, separation_m=separation_m,
                                          timeout_s=timeout_s)
 
     async def start_swarm(self, sysids: Sequence[int] | None = None) -> GroupResult:
         """Stream hold setpoints, switch to OFFBOARD, and hand the vehicles that made it to the
-        swarm. Vehicles already in the swarm stay in it."""
-        result = await actions.start_offboard(self._link, self._targets(sysids))
+        swarm. Vehicles already in the swarm stay in it. Refused as a whole (every row says why)
+        when a vehicle would not fail safe, unless the operator overrode the pre-flight check."""
+        targets = self._targets(sysids)
+        await self._ensure_preflight(targets)
+        refusal = self._preflight_refusal("offboard", targets)
+        if refusal is not None:
+            return refusal
+        result = await actions.start_offboard(self._link, targets)
         self._loop.add_to_swarm(result.succeeded)
         return result
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
@@ -66,6 +67,7 @@ class LoopSnapshot:
     left: tuple[int, ...]  # sysids in the swarm set but not members this tick (lost / out of OFFBOARD)
     events: tuple[LinkEvent | LoopEvent, ...]  # new since the previous snapshot
     tick_compute_s: float  # wall time spent in this tick
+    preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
 
 
 class SwarmLoop:
@@ -88,6 +90,7 @@ class SwarmLoop:
         self._snapshot: LoopSnapshot | None = None
         self._new_snapshot = asyncio.Event()
         self._event_cursor = 0
+        self.preflight: PreflightReport | None = None
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
@@ -249,7 +252,7 @@ class SwarmLoop:
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
             polarisation=p_group, milling=m_group, min_separation_m=float(nn.min()) if nn.size else math.inf,
             left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
-            events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
+            events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s, preflight=self.preflight,
         )
         if self._log is not None:
             self._log.write(

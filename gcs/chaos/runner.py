@@ -31,6 +31,7 @@ import numpy as np
 from gcs.chaos.hostile_peer import HostilePeer
 from gcs.chaos.logcheck import check_ticks, check_tlog
 from gcs.chaos.procs import ChildProcess, gcs_child, vehicle_worker
+from gcs.chaos.pusher import FencePusher
 from gcs.chaos.wire import (
     CommandSpyFactory,
     DelayEndpointFactory,
@@ -50,7 +51,7 @@ from gcs.types import (
     Tuning,
     idle_pose,
 )
-from px4_contract import DEFAULT_HOME, FlightMode
+from px4_contract import DEFAULT_HOME, FlightMode, sitl_ports
 
 __all__ = ["FAULTS", "FaultOutcome", "Rig", "chaos_environment", "run_fault"]
 
@@ -180,17 +181,19 @@ def classify(gcs: Gcs, ignore: set[int] | None = None) -> dict[str, list[int]]:
 
 
 def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None = None,
-            out_dir: Path | None = None) -> GcsConfig:
+            out_dir: Path | None = None, override_preflight: bool = False) -> GcsConfig:
     link = LinkConfig(host="127.0.0.1", port_offset=offset, command_attempts=attempts,
                       signing=signing,  # type: ignore[arg-type]
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
     loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None)
-    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
+    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor,
+                     override_preflight=override_preflight)
 
 
 def _open(rig: Rig, offset: int, factory: EndpointFactory = open_udp_endpoint, *, attempts: int = 6,
-          source: object | None = None, out_dir: Path | None = None) -> Gcs:
-    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir), params=PARAMS,
+          source: object | None = None, out_dir: Path | None = None, override_preflight: bool = False) -> Gcs:
+    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir, override_preflight=override_preflight),
+                    params=PARAMS,
                     environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory)
 
 
@@ -340,8 +343,10 @@ async def _vehicle_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
 
 async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
     """A GCS child process flies the fleet and is SIGKILLed; the vehicles must fail safe (hold:
-    COM_OBL_RC_ACT after COM_OF_LOSS_T); a new GCS re-attaches without arming or taking off, and
-    resumes the swarm on command."""
+    COM_OBL_RC_ACT after COM_OF_LOSS_T); with no GCS running, the last vehicle is pushed east out
+    of the fence the dead GCS uploaded before take-off and must stop itself (GF_ACTION: hold); a
+    new GCS re-attaches without arming or taking off, and resumes the swarm (all but the pushed
+    vehicle) on command."""
     workers = _workers(rig, offset)
     await asyncio.gather(*(w.start() for w in workers))
     logs = Path(tempfile.mkdtemp(prefix="swarmgcs-chaos-"))
@@ -359,6 +364,16 @@ async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
         o.extra["tlog_cut_bytes_max"] = max((t.tail_bytes for t in tlogs), default=0)
         o.extra["tick_lines"] = ticks.records
         o.extra["ticks_intact"] = ticks.intact
+        victim = rig.n
+        push = await FencePusher(victim, sitl_ports(victim - 1, offset=offset).api_remote, REF).push()
+        fence_east = float(chaos_environment().geofence_max_ned[1])  # type: ignore[index]
+        east = push.world_at_text_ned[1] if push.world_at_text_ned is not None else math.nan
+        o.extra["fence_text"] = push.fence_text
+        o.extra["fence_mode_after"] = push.mode_after
+        o.extra["fence_east_at_action_m"] = round(east, 1)
+        o.extra["fence_max_east_m"] = round(push.max_east_m, 1)
+        o.extra["fence_acted"] = bool("geofence" in push.fence_text and push.stayed_out_of_offboard
+                                      and fence_east < east < fence_east + 5.0 and push.max_east_m < fence_east + 10.0)
         spy = CommandSpyFactory()
         async with _open(rig, offset, spy) as gcs:
             await gcs.wait_for_vehicles(rig.n, timeout_s=30.0)
@@ -382,9 +397,9 @@ async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
             o.extra["airborne_after_kill"] = int((f.pos_ned[:, 2] < -2.0).sum())
             o.unaccounted = len(state["unaccounted"])
             o.not_safe = len(state["not_safe"])
-            rec = Recorder(chaos_environment())
+            rec = Recorder(chaos_environment(), ignore={victim})  # the pushed one is outside on purpose
             gcs.loop.tick_listeners.append(rec)
-            r = await gcs.start_swarm()
+            r = await gcs.start_swarm([s for s in range(1, rig.n + 1) if s != victim])
             o.extra["resume"] = r.describe()
             t0 = gcs.clock.now()
             await gcs.clock.sleep(rig.fly_s / 2)
@@ -398,8 +413,8 @@ async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
             o.extra["takeoff_cmds_sent"] = spy.sent(22)
             o.extra["landed"] = await land(gcs)
             o.ok = (left and o.not_safe == 0 and o.unaccounted == 0 and o.extra["armed_after_kill"] == rig.n
-                    and o.extra["airborne_after_kill"] == rig.n and o.extra["flying_after_resume"] == rig.n
-                    and spy.sent(400) == 0 and spy.sent(22) == 0 and o.separation_breaches == 0
+                    and o.extra["airborne_after_kill"] == rig.n and o.extra["flying_after_resume"] == rig.n - 1
+                    and o.extra["fence_acted"] and spy.sent(400) == 0 and spy.sent(22) == 0 and o.separation_breaches == 0
                     and ticks.intact and all(t.intact for t in tlogs) and len(tlogs) == rig.n)
     finally:
         child.kill()
@@ -497,7 +512,9 @@ async def _bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
     peer = HostilePeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
                        period_s=0.1 / rig.speed_factor)
     try:
-        async with _open(rig, offset) as gcs:
+        # the hostile peer is no PX4 (it answers no parameters and takes no fence): its pre-flight
+        # refusal is overridden, as an operator would, so that it can fly with the others
+        async with _open(rig, offset, override_preflight=True) as gcs:
             await peer.start()
             rec = Recorder(chaos_environment(), ignore={hostile_id})
             gcs.loop.tick_listeners.append(rec)

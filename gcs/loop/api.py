@@ -183,9 +183,9 @@ class Gcs:
 
     async def takeoff_all(self, alt_m: float, *, separation_m: float = 1.0, sysids: Sequence[int] | None = None,
                           timeout_s: float = 60.0) -> GroupResult:
-        """Pre-flight (once per vehicle: the fence goes into the vehicles before they leave the
-        ground), then NAV_TAKEOFF each to its own height."""
-        await self._ensure_preflight(self._targets(sysids))
+        """Pre-flight every target again (the fence and failsafes go into the vehicles before they
+        leave the ground, also into one that rebooted since), then NAV_TAKEOFF each to its own height."""
+        await self.preflight_all(self._targets(sysids))
         return await actions.takeoff_all(self._link, self._targets(sysids), alt_m, separation_m=separation_m,
                                          timeout_s=timeout_s)
 

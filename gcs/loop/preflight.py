@@ -110,7 +110,7 @@ def _action(value: float | None, enum_type: type[enum.IntEnum]) -> str:
 
 def evaluate(sysid: int, values: Mapping[str, float | None], policy: PreflightPolicy,
              fence: FenceStatus = FenceStatus.NOT_REQUIRED, changed: tuple[str, ...] = ()) -> Verdict:
-    """The first reason this vehicle would not fail safe, or ok."""
+    """Every reason this vehicle would not fail safe, in one line (\"\": it would)."""
     def v(name: str) -> float | None:
         x = values.get(name)
         return None if x is None or not math.isfinite(float(x)) else float(x)
@@ -120,23 +120,25 @@ def evaluate(sysid: int, values: Mapping[str, float | None], policy: PreflightPo
     if missing:
         reason = f"{missing[0]} not read: cannot tell how it fails safe"
     else:
-        reason = _first_reason(*(float(x) for _, x in vals), policy, fence)  # type: ignore[arg-type]
+        reason = "; ".join(_reasons(*(float(x) for _, x in vals), policy, fence))  # type: ignore[arg-type]
     return Verdict(sysid, not reason, reason, vals, changed, fence)
 
 
-def _first_reason(loss_t: float, obl: float, dll: float, gf: float, policy: PreflightPolicy,
-                  fence: FenceStatus) -> str:
+def _reasons(loss_t: float, obl: float, dll: float, gf: float, policy: PreflightPolicy,
+             fence: FenceStatus) -> list[str]:
+    out = []
     if not 0 < loss_t <= policy.max_offboard_loss_s:
         late = "never" if loss_t <= 0 else "too late"
-        return f"COM_OF_LOSS_T={loss_t:g} s: offboard loss noticed {late} (max {policy.max_offboard_loss_s:g} s)"
+        out.append(f"COM_OF_LOSS_T={loss_t:g} s: offboard loss noticed {late} (max {policy.max_offboard_loss_s:g} s)")
     if int(obl) not in SAFE_OFFBOARD_LOSS:
-        return f"COM_OBL_RC_ACT={int(obl)} ({_action(obl, OffboardLossAction)}): not hold/return/land on offboard loss"
+        why = "needs an RC the swarm does not have" if int(obl) <= 2 else "drops the vehicle"
+        out.append(f"COM_OBL_RC_ACT={int(obl)} ({_action(obl, OffboardLossAction)}) on offboard loss {why}")
     if int(dll) not in SAFE_DLL:
         what = "no action on data-link loss (PX4's default)" if int(dll) == 0 else (
-            f"{_action(dll, DllAction)} on data-link loss")
-        return f"NAV_DLL_ACT={int(dll)}: {what}"
+            f"{_action(dll, DllAction)} on data-link loss drops the vehicle")
+        out.append(f"NAV_DLL_ACT={int(dll)}: {what}")
     if fence != FenceStatus.NOT_REQUIRED and int(gf) not in SAFE_GEOFENCE:
-        return f"GF_ACTION={int(gf)} ({_action(gf, GeofenceAction)}): a fence breach would not stop it"
+        out.append(f"GF_ACTION={int(gf)} ({_action(gf, GeofenceAction)}): a fence breach would not stop it safely")
     if fence in (FenceStatus.FAILED, FenceStatus.PENDING):
-        return f"geofence {fence}: the vehicle would have no fence of its own"
-    return ""
+        out.append(f"geofence {fence}: the vehicle would have no fence of its own")
+    return out

@@ -72,6 +72,8 @@ async def _fence(link: Link, sysid: int, environment: Environment, policy: Prefl
 async def check_vehicle(link: Link, sysid: int, environment: Environment, policy: PreflightPolicy) -> Verdict:
     before = await _read(link, sysid, FAILSAFE_PARAMS)
     values = dict(before)
+    if all(x is None for x in values.values()):  # answers no parameters at all: set nothing, upload nothing
+        return evaluate(sysid, values, policy, FenceStatus.NOT_REQUIRED)
     changed: list[str] = []
     if policy.apply:
         for name, want in policy.values.items():
@@ -84,7 +86,7 @@ async def check_vehicle(link: Link, sysid: int, environment: Environment, policy
                 continue  # the verdict reads the value the vehicle still has
             if name in values:
                 values[name] = echoed
-            changed.append(f"{name} {have if have is not None else '?'}->{echoed:g}")
+            changed.append(f"{name} {'?' if have is None else f'{have:g}'}->{echoed:g}")
     fence, notes = await _fence(link, sysid, environment, policy)
     return evaluate(sysid, values, policy, fence, tuple(changed + notes))
 

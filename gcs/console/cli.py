@@ -56,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="what quitting does to vehicles in the air (default land)")
     parser.add_argument("--takeoff-alt", type=float, default=10.0, help="take-off height of the lowest vehicle (m)")
     parser.add_argument("--autostart", action="store_true", help="arm, take off and start the swarm once ready")
+    parser.add_argument("--override-preflight", action="store_true",
+                        help="start the swarm even when a vehicle would not fail safe (pre-flight check refused it)")
     parser.add_argument("--out", type=Path, default=None, help="run directory (default runs/console-<time>)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--port-offset", type=int, default=0, help="add this to every port (tests)")
@@ -128,7 +130,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
                       tlog_dir=run_dir / "tlogs")
     reference = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m) if embedded else None
     gcs = GcsConfig(link=link, loop=LoopConfig(log_path=run_dir / "ticks.jsonl", seed=seed), reference=reference,
-                    speed_factor=args.speed_factor)
+                    speed_factor=args.speed_factor, override_preflight=args.override_preflight)
     vehicles = (VehicleSpec(count=args.embedded, model=args.model, speed_factor=args.speed_factor,
                             port_offset=args.port_offset) if embedded else None)
     cfg = GcsPortConfig(gcs=gcs, params=params, environment=environment, tuning=tuning, source=source,

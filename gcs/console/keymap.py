@@ -47,6 +47,7 @@ KEYS: tuple[Key, ...] = (
     Key("L", "L", "group('land_all')", "land all", "actions"),
     Key("R", "R", "group('rtl_all')", "return to launch, all", "actions"),
     Key("K", "K", "kill", "kill all: motors off (asks you to type KILL)", "actions"),
+    Key("P", "P", "override_preflight", "start despite the pre-flight check (asks you to type OVERRIDE)", "actions"),
     # keyboard operator
     Key("v", "v", "hand_select", "switch the active hand (left/right)", "operator (keyboard source)"),
     Key("w", "w", "hand_move(1,0,0)", "active hand forward", "operator (keyboard source)"),

@@ -116,7 +116,7 @@ class LoopPort(Protocol):
 
 SWITCH_INTERVAL_S = 0.001
 
-ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all")
+ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all", "override_preflight")
 
 
 @dataclass
@@ -245,6 +245,7 @@ class GcsPort:
                         found = await self._unless_stopped(
                             gcs.wait_for_vehicles(cfg.expect_vehicles, timeout_s=cfg.vehicles_timeout_s))
                         self.note("link", f"{len(found)} vehicles heard and aligned")
+                        self.note("preflight", (await self._unless_stopped(gcs.preflight_all())).describe())
                     except TimeoutError:
                         self.note("warning", f"not all {cfg.expect_vehicles} vehicles heard within "
                                              f"{cfg.vehicles_timeout_s:.0f} s; carrying on")

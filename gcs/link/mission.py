@@ -136,6 +136,7 @@ async def upload(link: Link, sysid: int, mission_type: MavMissionType, items: Se
     with _Replies(link, sysid, mt, (_REQUEST_INT, _REQUEST, _ACK)) as replies:
         last = count_msg
         misses = 0
+        sent_seq, sent_at = -1, -math.inf
         if not link.send(sysid, last):
             return TransferResult(sysid, mission_type, None, "no link")
         wait = timeout_s
@@ -152,12 +153,16 @@ async def upload(link: Link, sysid: int, mission_type: MavMissionType, items: Se
                     result = MavMissionResult.ERROR
                 return TransferResult(sysid, mission_type, result)
             seq = int(msg.seq)
+            now = link.clock.now()
+            if seq == sent_seq and now - sent_at < _timeout(link, ITEM_TIMEOUT_S):
+                continue  # the vehicle's re-request crossed our item on the way: it is coming
             if not 0 <= seq < len(items):
                 link.send(sysid, mavlink.MAVLink_mission_ack_message(
                     sysid, MavComponent.AUTOPILOT1, MavMissionResult.INVALID_SEQUENCE, mt))
                 return TransferResult(sysid, mission_type, MavMissionResult.INVALID_SEQUENCE, f"asked for item {seq}")
             last = _item_msg(sysid, seq, items[seq], mt)
             link.send(sysid, last)
+            sent_seq, sent_at = seq, now
             misses = 0
             wait = max(timeout_s, ITEM_TIMEOUT_S)
         return TransferResult(sysid, mission_type, None, f"after {retries} retries")

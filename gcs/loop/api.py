@@ -135,7 +135,11 @@ class Gcs:
         return [int(s) for s, dup in zip(fleet.sysid, fleet.duplicate, strict=True) if not dup]
 
     async def arm_all(self, sysids: Sequence[int] | None = None) -> GroupResult:
-        return await actions.arm_all(self._link, self._targets(sysids))
+        """Pre-flight every target again first (failsafes set and fence uploaded while still on the
+        ground, also into a vehicle that rebooted since), then arm."""
+        targets = self._targets(sysids)
+        await self.preflight_all(targets)
+        return await actions.arm_all(self._link, targets)
 
     # ---------------------------------------------------------------- pre-flight
     @property
@@ -183,9 +187,9 @@ class Gcs:
 
     async def takeoff_all(self, alt_m: float, *, separation_m: float = 1.0, sysids: Sequence[int] | None = None,
                           timeout_s: float = 60.0) -> GroupResult:
-        """Pre-flight every target again (the fence and failsafes go into the vehicles before they
-        leave the ground, also into one that rebooted since), then NAV_TAKEOFF each to its own height."""
-        await self.preflight_all(self._targets(sysids))
+        """Pre-flight the targets never checked (arm_all checks the others: the fence goes into the
+        vehicles before they leave the ground), then NAV_TAKEOFF each to its own height."""
+        await self._ensure_preflight(self._targets(sysids))
         return await actions.takeoff_all(self._link, self._targets(sysids), alt_m, separation_m=separation_m,
                                          timeout_s=timeout_s)
 

@@ -109,7 +109,8 @@ def _action(value: float | None, enum_type: type[enum.IntEnum]) -> str:
 
 
 def evaluate(sysid: int, values: Mapping[str, float | None], policy: PreflightPolicy,
-             fence: FenceStatus = FenceStatus.NOT_REQUIRED, changed: tuple[str, ...] = ()) -> Verdict:
+             fence: FenceStatus = FenceStatus.NOT_REQUIRED, changed: tuple[str, ...] = (),
+             fence_detail: str = "") -> Verdict:
     """Every reason this vehicle would not fail safe, in one line (\"\": it would)."""
     def v(name: str) -> float | None:
         x = values.get(name)
@@ -120,12 +121,12 @@ def evaluate(sysid: int, values: Mapping[str, float | None], policy: PreflightPo
     if missing:
         reason = f"{missing[0]} not read: cannot tell how it fails safe"
     else:
-        reason = "; ".join(_reasons(*(float(x) for _, x in vals), policy, fence))  # type: ignore[arg-type]
+        reason = "; ".join(_reasons(*(float(x) for _, x in vals), policy, fence, fence_detail))  # type: ignore[arg-type]
     return Verdict(sysid, not reason, reason, vals, changed, fence)
 
 
 def _reasons(loss_t: float, obl: float, dll: float, gf: float, policy: PreflightPolicy,
-             fence: FenceStatus) -> list[str]:
+             fence: FenceStatus, fence_detail: str) -> list[str]:
     out = []
     if not 0 < loss_t <= policy.max_offboard_loss_s:
         late = "never" if loss_t <= 0 else "too late"
@@ -140,5 +141,6 @@ def _reasons(loss_t: float, obl: float, dll: float, gf: float, policy: Preflight
     if fence != FenceStatus.NOT_REQUIRED and int(gf) not in SAFE_GEOFENCE:
         out.append(f"GF_ACTION={int(gf)} ({_action(gf, GeofenceAction)}): a fence breach would not stop it safely")
     if fence in (FenceStatus.FAILED, FenceStatus.PENDING):
-        out.append(f"geofence {fence}: the vehicle would have no fence of its own")
+        why = f" ({fence_detail})" if fence_detail else ""
+        out.append(f"geofence {fence}{why}: the vehicle would have no fence of its own")
     return out

@@ -30,13 +30,19 @@ def fence_ceiling_m(environment: Environment, ref_alt_m: float, home_alt_m: floa
 
 
 async def _read(link: Link, sysid: int, names: Sequence[str]) -> dict[str, float | None]:
-    out: dict[str, float | None] = {}
-    for name in names:
+    async def one(name: str) -> float | None:
         try:
-            out[name] = float(await link.param_get(sysid, name))
+            return float(await link.param_get(sysid, name))
         except (TimeoutError, LookupError):
-            out[name] = None
-    return out
+            return None
+    return dict(zip(names, await asyncio.gather(*(one(n) for n in names)), strict=True))
+
+
+async def _set(link: Link, sysid: int, name: str, want: float) -> float | None:
+    try:
+        return float(await link.param_set(sysid, name, want))
+    except (TimeoutError, LookupError):
+        return None  # the verdict reads the value the vehicle still has
 
 
 async def _fence(link: Link, sysid: int, environment: Environment, policy: PreflightPolicy
@@ -76,19 +82,19 @@ async def check_vehicle(link: Link, sysid: int, environment: Environment, policy
         return evaluate(sysid, values, policy, FenceStatus.NOT_REQUIRED)
     changed: list[str] = []
     if policy.apply:
-        for name, want in policy.values.items():
-            have = values.get(name)
-            if have is not None and abs(have - want) <= 1e-6 * max(1.0, abs(want)):
+        todo = [(n, w) for n, w in policy.values.items()
+                if values.get(n) is None or abs(values[n] - w) > 1e-6 * max(1.0, abs(w))]  # type: ignore[operator]
+        echoes = await asyncio.gather(*(_set(link, sysid, n, w) for n, w in todo))
+        for (name, _), echoed in zip(todo, echoes, strict=True):
+            if echoed is None:
                 continue
-            try:
-                echoed = float(await link.param_set(sysid, name, want))
-            except (TimeoutError, LookupError):
-                continue  # the verdict reads the value the vehicle still has
+            have = values.get(name)
             if name in values:
                 values[name] = echoed
             changed.append(f"{name} {'?' if have is None else f'{have:g}'}->{echoed:g}")
     fence, notes = await _fence(link, sysid, environment, policy)
-    return evaluate(sysid, values, policy, fence, tuple(changed + notes))
+    detail = "; ".join(notes) if fence == FenceStatus.FAILED else ""
+    return evaluate(sysid, values, policy, fence, tuple(changed + notes), detail)
 
 
 async def check_all(link: Link, sysids: Sequence[int], environment: Environment, policy: PreflightPolicy

@@ -50,6 +50,7 @@ class SitlOptions:
     bring_up_timeout_s: float = 60.0  # simulated seconds for take-off
     signing_key_file: Path | None = None
     tick_log: bool = True
+    override_preflight: bool = False  # start the swarm even if a vehicle would not fail safe
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,7 +122,8 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
     signing = SigningConfig.from_key_file(options.signing_key_file) if options.signing_key_file else None
     link_cfg = LinkConfig(port_offset=options.port_offset, tlog_dir=out_dir / "tlogs", signing=signing)
     loop_cfg = LoopConfig(seed=scenario.seed, log_path=(out_dir / "ticks.jsonl") if options.tick_log else None)
-    gcfg = GcsConfig(link=link_cfg, loop=loop_cfg, reference=ref, speed_factor=speed_factor)
+    gcfg = GcsConfig(link=link_cfg, loop=loop_cfg, reference=ref, speed_factor=speed_factor,
+                     override_preflight=options.override_preflight)
     params = scenario.couzin
     recorder = MetricsRecorder(n_agents=n, environment=scenario.environment, link_radius_m=params.r_a,
                                keep_trajectories=bool(scenario.values["run.record_trajectories"]) and n <= 512)

@@ -29,9 +29,9 @@ _k = itertools.count()
 
 
 def offset() -> int:
-    """Apart from other test files' offsets (vehicles 2000-12000, chaos 12000-14000) and below the
-    ephemeral range once PX4's port bases are added."""
-    return 14100 + (os.getpid() % 30) * 100 + (next(_k) % 5) * 20
+    """The port scheme of tests/vehicles/conftest.py (by pid, below the ephemeral range once PX4's
+    port bases are added); one test at a time in a process, so reusing the formula is safe."""
+    return 2000 + (os.getpid() % 50) * 200 + (next(_k) % 10) * 20
 
 
 # ------------------------------------------------------------------ pure verdicts

@@ -32,14 +32,16 @@ from ..tuning_edit import (
 )
 from ..widgets import FleetGrid, InfluencePanel, MapPanel, SwarmPanel, TuningPanel
 from ..widgets._text import set_text
+from ..widgets.preflight_panel import PreflightPanel
 from .dialogs import KillConfirm, ValuePrompt
+from .preflight_override import PreflightOverrideConfirm
 from .help import HelpScreen
 
 MAP_PERIOD_S = 0.2  # wall seconds: the map redraws at 5 Hz
 SPARK_PERIOD_S = 1.0  # the 60 s sparklines redraw once a second (loop time); the numbers at 10 Hz
 
 VERB_LABEL = {"arm_all": "arm all", "takeoff_all": "take off", "start_swarm": "start swarm", "hold_all": "hold",
-              "land_all": "land", "rtl_all": "RTL", "kill_all": "KILL"}
+              "land_all": "land", "rtl_all": "RTL", "kill_all": "KILL", "override_preflight": "pre-flight override"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +103,7 @@ class ConsoleScreen(Screen[None]):
         with Horizontal():
             with Vertical(id="left"):
                 yield FleetGrid(id="grid")
+                yield PreflightPanel(id="preflight")
                 yield MapPanel(id="map")
             with Vertical(id="right"):
                 yield SwarmPanel(id="swarm")
@@ -171,6 +174,7 @@ class ConsoleScreen(Screen[None]):
     def show_snapshot(self, snap: LoopSnapshot) -> None:
         env = self.port.environment
         self.query_one(FleetGrid).update_rows(fleet_rows(snap, env))
+        self.query_one(PreflightPanel).update_from(snap.preflight)
         summary = swarm_summary(snap)
         self.unsafe_now = self.safety.update(snap, env)
         self.history.add(snap.t_s, p_group=summary.p_group, m_group=summary.m_group,
@@ -291,6 +295,18 @@ class ConsoleScreen(Screen[None]):
                 self.log_line("kill cancelled: KILL was not typed; nothing sent", "yellow")
                 self._set_actions(Text("kill cancelled: nothing sent", style="yellow"))
         self.app.push_screen(KillConfirm(), done)
+
+    def action_override_preflight(self) -> None:
+        snap = self.port.latest()
+        report = snap.preflight if snap is not None else None
+        why = report.describe() if report is not None and report.verdicts else "pre-flight not checked yet"
+
+        def done(confirmed: bool | None) -> None:
+            if confirmed:
+                self._launch("override_preflight", {"confirm": True})
+            else:
+                self.log_line("pre-flight override cancelled: OVERRIDE was not typed", "yellow")
+        self.app.push_screen(PreflightOverrideConfirm(why), done)
 
     def _launch(self, verb: str, kwargs: dict[str, object]) -> None:
         label = VERB_LABEL[verb]

@@ -17,7 +17,8 @@ from gcs.link.enums import MavLandedState, MavResult
 from px4_contract import FlightMode
 
 __all__ = ["ActionRow", "GroupResult", "KillMethod", "arm_all", "disarm_all", "hold_all", "kill_all", "land_all",
-           "rtl_all", "start_offboard", "takeoff_all", "takeoff_altitudes", "wait_landed"]
+           "leave_swarm", "rejoin_swarm", "rtl_all", "start_offboard", "takeoff_all", "takeoff_altitudes",
+           "wait_landed"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +171,21 @@ async def land_all(link: Link, sysids: Sequence[int]) -> GroupResult:
 
 async def rtl_all(link: Link, sysids: Sequence[int]) -> GroupResult:
     return await _mode_then_unstream(link, "rtl", sysids, link.return_to_launch)
+
+
+async def leave_swarm(link: Link, sysids: Sequence[int]) -> GroupResult:
+    """PX4 Hold (AUTO_LOITER: the autopilot holds the position itself), then no more setpoints.
+    A vehicle whose HOLD is refused keeps its stream (the loop then holds it on zero velocity)
+    rather than be left in OFFBOARD without setpoints."""
+    return await _mode_then_unstream(link, "leave", sysids, link.hold)
+
+
+async def rejoin_swarm(link: Link, sysids: Sequence[int], *, lead_s: float = 1.2, confirm_s: float = 3.0
+                       ) -> GroupResult:
+    """Back to OFFBOARD as ``start_offboard`` does it (stream first, then the mode, confirmed by
+    HEARTBEAT); the caller hands the vehicles that made it back to the swarm."""
+    result = await start_offboard(link, sysids, lead_s=lead_s, confirm_s=confirm_s)
+    return GroupResult("rejoin", result.rows)
 
 
 async def wait_landed(link: Link, sysids: Sequence[int], *, timeout_s: float = 120.0) -> GroupResult:

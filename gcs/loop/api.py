@@ -117,24 +117,52 @@ class Gcs:
         self._loop.source = source
 
     # ---------------------------------------------------------------- group verbs
-    def _targets(self, sysids: Sequence[int] | None) -> list[int]:
+    def _targets(self, sysids: Sequence[int] | None, *, joining: bool = False) -> list[int]:
+        """The sysids given, else every heard, non-duplicate vehicle; with ``joining`` (verbs that
+        bring vehicles into the air or the swarm) the fleet-wide set leaves out the vehicles the
+        operator excluded (``leave_swarm``): they stay out until ``rejoin_swarm``."""
         if sysids is not None:
             return [int(s) for s in sysids]
         fleet = self._link.fleet()
-        return [int(s) for s, dup in zip(fleet.sysid, fleet.duplicate, strict=True) if not dup]
+        skip = self._loop.excluded if joining else frozenset()
+        return [int(s) for s, dup in zip(fleet.sysid, fleet.duplicate, strict=True) if not dup and int(s) not in skip]
 
     async def arm_all(self, sysids: Sequence[int] | None = None) -> GroupResult:
-        return await actions.arm_all(self._link, self._targets(sysids))
+        return await actions.arm_all(self._link, self._targets(sysids, joining=True))
 
     async def takeoff_all(self, alt_m: float, *, separation_m: float = 1.0, sysids: Sequence[int] | None = None,
                           timeout_s: float = 60.0) -> GroupResult:
-        return await actions.takeoff_all(self._link, self._targets(sysids), alt_m, separation_m=separation_m,
-                                         timeout_s=timeout_s)
+        return await actions.takeoff_all(self._link, self._targets(sysids, joining=True), alt_m,
+                                         separation_m=separation_m, timeout_s=timeout_s)
 
     async def start_swarm(self, sysids: Sequence[int] | None = None) -> GroupResult:
         """Stream hold setpoints, switch to OFFBOARD, and hand the vehicles that made it to the
-        swarm. Vehicles already in the swarm stay in it."""
-        result = await actions.start_offboard(self._link, self._targets(sysids))
+        swarm. Vehicles already in the swarm stay in it; excluded ones are left out unless named."""
+        targets = self._targets(sysids, joining=True)
+        result = await actions.start_offboard(self._link, targets)
+        self._loop.include(result.succeeded)
+        self._loop.add_to_swarm(result.succeeded)
+        return result
+
+    @property
+    def excluded(self) -> frozenset[int]:
+        """Vehicles out of the swarm by ``leave_swarm`` until ``rejoin_swarm``."""
+        return self._loop.excluded
+
+    async def leave_swarm(self, sysids: Sequence[int]) -> GroupResult:
+        """Take these vehicles out of the swarm, and keep them out (a fleet-wide start skips them)
+        until ``rejoin_swarm``: from the next tick they are nobody's neighbour and get no Couzin
+        setpoints, and PX4 Hold keeps each where it is. Each row is the HOLD's COMMAND_ACK."""
+        targets = self._targets(sysids)
+        self._loop.exclude(targets)
+        return await actions.leave_swarm(self._link, targets)
+
+    async def rejoin_swarm(self, sysids: Sequence[int]) -> GroupResult:
+        """Put excluded vehicles back: OFFBOARD again (stream first, COMMAND_ACK, HEARTBEAT), then
+        agents of the swarm from the next tick. A vehicle that does not make it stays excluded."""
+        targets = self._targets(sysids)
+        result = await actions.rejoin_swarm(self._link, targets)
+        self._loop.include(result.succeeded)
         self._loop.add_to_swarm(result.succeeded)
         return result
 

@@ -42,7 +42,7 @@ class LoopConfig:
 class LoopEvent:
     t_s: float
     sysid: int
-    kind: str  # "left_swarm" | "joined_swarm" | "source_failed" | "tick_failed"
+    kind: str  # "left_swarm" | "joined_swarm" | "excluded" | "included" | "source_failed" | "tick_failed"
     detail: str = ""
 
 
@@ -66,6 +66,7 @@ class LoopSnapshot:
     left: tuple[int, ...]  # sysids in the swarm set but not members this tick (lost / out of OFFBOARD)
     events: tuple[LinkEvent | LoopEvent, ...]  # new since the previous snapshot
     tick_compute_s: float  # wall time spent in this tick
+    excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
 
 
 class SwarmLoop:
@@ -79,6 +80,7 @@ class SwarmLoop:
         self.config = config
         self.rng = np.random.default_rng(config.seed)
         self._swarm_set: set[int] = set()
+        self._excluded: set[int] = set()  # out of the swarm by the operator's word, until ``include``
         self._members_prev: set[int] = set()
         self._heading: dict[int, np.ndarray] = {}
         self._yaw: dict[int, float] = {}
@@ -105,7 +107,33 @@ class SwarmLoop:
 
     @property
     def swarm_running(self) -> bool:
-        return bool(self._swarm_set)
+        return bool(self._swarm_set - self._excluded)
+
+    @property
+    def excluded(self) -> frozenset[int]:
+        return frozenset(self._excluded)
+
+    def exclude(self, sysids: list[int]) -> None:
+        """The operator takes these vehicles out of the swarm until ``include``: from the next tick
+        they are not agents (nobody's neighbour, no Couzin setpoints); while the link still streams
+        to them they get zero-velocity setpoints (held still). Being in the swarm set or not does
+        not matter: a fleet-wide start leaves them out (``Gcs`` skips them)."""
+        new = {int(s) for s in sysids} - self._excluded
+        self._excluded.update(new)
+        t_s = self.link.clock.now()
+        self._pending_loop_events.extend(LoopEvent(t_s, s, "excluded", "by the operator") for s in sorted(new))
+
+    def include(self, sysids: list[int]) -> None:
+        """Undo ``exclude``: the vehicles are swarm candidates again (members once in the swarm
+        set, in OFFBOARD and streamed). Their model heading and yaw start afresh from their
+        velocity and attitude, not from where they were when they left."""
+        back = {int(s) for s in sysids} & self._excluded
+        self._excluded.difference_update(back)
+        t_s = self.link.clock.now()
+        for s in sorted(back):
+            self._heading.pop(s, None)
+            self._yaw.pop(s, None)
+            self._pending_loop_events.append(LoopEvent(t_s, s, "included", "by the operator"))
 
     def add_to_swarm(self, sysids: list[int]) -> None:
         self._swarm_set.update(int(s) for s in sysids)
@@ -189,7 +217,7 @@ class SwarmLoop:
         t_s = fleet.t_s
         sysids = fleet.sysid
         n = fleet.n
-        in_set = np.array([int(s) in self._swarm_set for s in sysids], dtype=bool)
+        in_set = np.array([int(s) in self._swarm_set and int(s) not in self._excluded for s in sysids], dtype=bool)
         eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
         members = in_set & eligible
         present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
@@ -230,8 +258,10 @@ class SwarmLoop:
             ids = [int(s) for s in sysids[members]]
             link.set_velocity_setpoints(ids, out.vel_sp_ned[members], out.yaw_sp_rad[members],
                                         send_now=self.config.send_now)
-        # vehicles in the swarm set but not members right now are held (zero velocity) if streamed
-        held = [int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m]
+        # vehicles in the swarm set but not members right now, and excluded ones, are held (zero
+        # velocity) while the link streams to them
+        held = [int(s) for s, i, m in zip(sysids, in_set, members, strict=True)
+                if (i or int(s) in self._excluded) and not m]
         if held:
             link.set_velocity_setpoints(held, np.zeros((len(held), 3)),
                                         np.array([self._yaw.get(s, 0.0) for s in held]))
@@ -250,6 +280,7 @@ class SwarmLoop:
             polarisation=p_group, milling=m_group, min_separation_m=float(nn.min()) if nn.size else math.inf,
             left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
+            excluded=tuple(sorted(self._excluded)),
         )
         if self._log is not None:
             self._log.write(
@@ -274,7 +305,7 @@ class SwarmLoop:
         """A tick failed: hold every vehicle of the swarm still (zero velocity) rather than let
         the link keep re-sending the last velocities, and say so."""
         self.tick_errors += 1
-        held = sorted(self._swarm_set)
+        held = sorted(self._swarm_set | self._excluded)
         if held:
             self.link.set_velocity_setpoints(held, np.zeros((len(held), 3)),
                                              np.array([self._yaw.get(s, 0.0) for s in held]), send_now=True)
@@ -284,9 +315,9 @@ class SwarmLoop:
     def _swarm_events(self, t_s: float, fleet: Fleet, in_set: np.ndarray, eligible: np.ndarray,
                       member_ids: set[int]) -> None:
         for s in self._members_prev - member_ids:
-            if s in self._swarm_set:
+            if s in self._swarm_set or s in self._excluded:
                 k = fleet.slot_of(s) if s in fleet.sysid else None
-                why = "gone" if k is None else ("lost" if not fleet.link_ok[k] else
+                why = "excluded by the operator" if s in self._excluded else "gone" if k is None else ("lost" if not fleet.link_ok[k] else
                                                  "out of OFFBOARD" if not fleet.in_offboard[k] else
                                                  "duplicate" if fleet.duplicate[k] else
                                                  "bad telemetry" if fleet.telemetry_ok is not None

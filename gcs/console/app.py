@@ -9,9 +9,11 @@ import signal
 import threading
 from pathlib import Path
 
-from textual.app import App
-from textual.binding import Binding
+from collections.abc import Mapping
 
+from textual.app import App
+
+from .keymap import bindings
 from .oplog import OperatorLog
 from .port import LoopPort
 from .screens import ConsoleScreen
@@ -25,13 +27,17 @@ SIGNAL_EXIT_S = 40.0  # longer than the quit policy's bounded waits
 class ConsoleApp(App[None]):
     CSS_PATH = "console.tcss"
     TITLE = "swarmgcs console"
-    BINDINGS = [Binding("ctrl+q", "quit", "quit", priority=True)]
+    BINDINGS = bindings("app")
 
     def __init__(self, port: LoopPort, settings: ConsoleSettings | None = None,
-                 oplog_path: Path | None = None) -> None:
+                 oplog_path: Path | None = None, keymap: Mapping[str, str] | None = None) -> None:
         super().__init__()
         self.port = port
         self.settings = settings or ConsoleSettings()
+        # binding id -> keys, checked by keymap_file.validate_keymap
+        self.keymap = dict(keymap if keymap is not None else self.settings.keymap)
+        if self.keymap:
+            self.set_keymap(self.keymap)
         self.oplog = OperatorLog(oplog_path)
         self.quitting = False
         self._signalled = False
@@ -92,6 +98,8 @@ class ConsoleApp(App[None]):
             self.exit()
 
 
-def make_console(port: LoopPort, settings: ConsoleSettings | None = None, oplog_path: Path | None = None) -> ConsoleApp:
-    """The App around any ``LoopPort`` (the real ``GcsPort`` or a test fake)."""
-    return ConsoleApp(port, settings, oplog_path)
+def make_console(port: LoopPort, settings: ConsoleSettings | None = None, oplog_path: Path | None = None,
+                 keymap: Mapping[str, str] | None = None) -> ConsoleApp:
+    """The App around any ``LoopPort`` (the real ``GcsPort`` or a test fake); ``keymap`` remaps
+    binding ids (``keymap_file.load_keymap``)."""
+    return ConsoleApp(port, settings, oplog_path, keymap)

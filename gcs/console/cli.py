@@ -27,6 +27,7 @@ from gcs.types import CouzinParams, Environment, Tuning
 from px4_contract import DEFAULT_HOME
 
 from .app import make_console
+from .keymap_file import KeymapError, resolve_keymap
 from .port import GcsPort, GcsPortConfig, PortStatus, QuitPolicy, SourceTap, WebOptions
 from .proc_port import ProcessPort
 from .screens.main import ConsoleSettings
@@ -69,6 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--web-port", type=int, default=8765, help="--web: port (0: any free port)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="--web: allow binding beyond loopback; control then needs the printed token")
+    parser.add_argument("--keymap", type=Path, default=None, metavar="FILE",
+                        help="remap keys by binding id (TOML [keys] table; default "
+                             "$XDG_CONFIG_HOME/swarmgcs/keymap.toml if there; docs/console.md)")
 
 
 def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] | None) -> dict[str, Any]:
@@ -97,6 +101,10 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
         raise BadInput(f"--embedded: expected 1..254 vehicles, got {args.embedded}")
     if not args.speed_factor > 0:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
+    try:
+        keymap, _ = resolve_keymap(getattr(args, "keymap", None))
+    except KeymapError as exc:
+        raise BadInput(str(exc)) from None
     if args.web and args.web_host not in ("127.0.0.1", "localhost", "::1") and not args.allow_remote:
         raise BadInput(f"--web-host {args.web_host}: beyond loopback needs --allow-remote (control then needs a token)")
     scenario = None
@@ -138,7 +146,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
                         web=WebOptions(args.web_host, args.web_port, args.allow_remote) if args.web else None)
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
-                               auto_quit_s=args.headless,
+                               auto_quit_s=args.headless, keymap=tuple(keymap.items()),
                                title=f"swarmgcs console · {where} · operator {op_cfg['kind']}")
     return cfg, settings, run_dir
 

@@ -1,5 +1,11 @@
-"""Every key of the console, in one table: the screen's bindings and the help screen both come
-from here, so the help can never miss a key."""
+"""Every key of the console, in one table: the bindings (with their ids, which a keymap file
+remaps), the footer, the help screen and the table in docs/console.md all come from here, so none
+of them can miss a key (``python -m gcs.console.keys_doc`` prints the docs table).
+
+Caps Lock: every letter key is bound in both cases to the same action, so Caps Lock changes
+nothing; the fleet-wide actions sit on ctrl+ combinations (the same byte whatever the case), away
+from the hand keys, and those that put vehicles in the air or in the swarm ask first.
+"""
 
 from __future__ import annotations
 
@@ -7,71 +13,121 @@ from dataclasses import dataclass
 
 from textual.binding import Binding
 
-__all__ = ["GROUPS", "KEYS", "Key", "bindings"]
+__all__ = ["GROUPS", "KEYS", "Key", "binding_ids", "bindings", "shown"]
 
 
 @dataclass(frozen=True, slots=True)
 class Key:
-    keys: str  # Textual key names, comma separated
-    shown: str  # how the help screen prints them
+    id: str  # binding id: what a keymap file names (docs/console.md)
+    keys: str  # Textual key names, comma separated (the default)
     action: str
     help: str
     group: str
+    footer: str = ""  # short label: shown in the footer when set
+    scope: str = "screen"  # "screen": the main screen's bindings; "grid": the fleet grid's (when focused); "app"
 
 
-GROUPS = ("tuning", "actions", "operator (keyboard source)", "map and grid", "console")
+def _both(letter: str) -> str:
+    """A letter in both cases: Caps Lock must not change what a key does."""
+    return f"{letter},{letter.upper()}"
+
+
+GROUPS = ("vehicle (the selected row)", "fleet", "tuning", "operator (keyboard source)", "map and grid", "console")
+_V, _F, _T, _O, _M, _C = GROUPS
 
 KEYS: tuple[Key, ...] = (
+    # one vehicle: the row selected in the fleet grid
+    Key("vehicle-next", _both("j"), "select_vehicle(1)", "select the next vehicle (↓ too while the grid has focus)",
+        _V, "select"),
+    Key("vehicle-previous", _both("k"), "select_vehicle(-1)", "select the previous vehicle (↑ too while the grid has "
+        "focus)", _V),
+    Key("grid-down", "down", "select(1)", "fleet grid focused (click it or tab): select the next vehicle", _V,
+        scope="grid"),
+    Key("grid-up", "up", "select(-1)", "fleet grid focused: select the previous vehicle", _V, scope="grid"),
+    Key("grid-leave", "escape", "leave_grid", "fleet grid focused: give ↑ ↓ back to the tuning panel", _V,
+        scope="grid"),
+    Key("vehicle-land", _both("l"), "vehicle('land')", "land the selected vehicle", _V, "land"),
+    Key("vehicle-hold", _both("h"), "vehicle('hold')", "hold the selected vehicle (PX4 Hold, out of the swarm set)", _V,
+        "hold"),
+    Key("vehicle-rtl", _both("n"), "vehicle('rtl')", "return the selected vehicle to launch", _V, "RTL"),
+    Key("vehicle-leave", _both("i"), "vehicle('leave')", "the selected vehicle leaves the swarm (PX4 Hold; stays out "
+        "until rejoin)", _V, "leave"),
+    Key("vehicle-rejoin", _both("p"), "vehicle('rejoin')", "the selected vehicle rejoins the swarm (OFFBOARD again)", _V,
+        "rejoin"),
+    Key("vehicle-kill", "ctrl+x", "vehicle('kill')", "kill the selected vehicle: motors off (type its sysid or kill)",
+        _V, "kill"),
+    # the whole fleet
+    Key("fleet-arm", "ctrl+a", "fleet('arm_all')", "arm all (asks y/n)", _F, "arm all"),
+    Key("fleet-takeoff", "ctrl+t", "fleet('takeoff_all')", "take off all, staggered heights (asks y/n)", _F, "take off"),
+    Key("fleet-start", "ctrl+s", "fleet('start_swarm')", "start the swarm: OFFBOARD (asks y/n)", _F, "start"),
+    Key("fleet-rtl", "ctrl+r", "fleet('rtl_all')", "return to launch, all (asks y/n)", _F, "RTL all"),
+    Key("fleet-hold", "ctrl+o", "fleet('hold_all')", "hold all (leave the swarm set, PX4 Hold)", _F),
+    Key("fleet-land", "ctrl+l", "fleet('land_all')", "land all", _F),
+    Key("fleet-kill", "ctrl+k", "fleet('kill_all')", "kill all: motors off (type KILL)", _F),
     # tuning
-    Key("up", "↑", "select_field(-1)", "select the previous tuning field", "tuning"),
-    Key("down", "↓", "select_field(1)", "select the next tuning field", "tuning"),
-    Key("left,left_square_bracket", "← [", "step(-1,0)", "selected field: fine step down", "tuning"),
-    Key("right,right_square_bracket", "→ ]", "step(1,0)", "selected field: fine step up", "tuning"),
-    Key("shift+left,left_curly_bracket", "shift+← {", "step(-1,1)", "selected field: coarse step down", "tuning"),
-    Key("shift+right,right_curly_bracket", "shift+→ }", "step(1,1)", "selected field: coarse step up", "tuning"),
-    Key("minus", "-", "alpha(-1,0)", "α fine step down (0.1)", "tuning"),
-    Key("equals_sign", "=", "alpha(1,0)", "α fine step up (0.1)", "tuning"),
-    Key("underscore", "_", "alpha(-1,1)", "α coarse step down (1)", "tuning"),
-    Key("plus", "+", "alpha(1,1)", "α coarse step up (1)", "tuning"),
-    Key("enter", "enter", "type_value", "type a value for the selected field", "tuning"),
-    Key("u", "u", "undo", "undo the last tuning change", "tuning"),
-    Key("1", "1", "preset('milling')", "preset milling (Δr_o 1, Δr_a 14)", "tuning"),
-    Key("2", "2", "preset('parallel')", "preset parallel (Δr_o 12, Δr_a 14)", "tuning"),
-    Key("3", "3", "preset('soft')", "preset soft (K 0.5 I, B 0.25 I)", "tuning"),
-    Key("4", "4", "preset('stiff')", "preset stiff (K 2 I, B 1 I)", "tuning"),
-    # actions
-    Key("A", "A", "group('arm_all')", "arm all", "actions"),
-    Key("T", "T", "group('takeoff_all')", "take off all (staggered heights)", "actions"),
-    Key("S", "S", "group('start_swarm')", "start the swarm (OFFBOARD)", "actions"),
-    Key("H", "H", "group('hold_all')", "hold all (leave the swarm, HOLD)", "actions"),
-    Key("L", "L", "group('land_all')", "land all", "actions"),
-    Key("R", "R", "group('rtl_all')", "return to launch, all", "actions"),
-    Key("K", "K", "kill", "kill all: motors off (asks you to type KILL)", "actions"),
+    Key("tuning-previous", "up", "select_field(-1)", "select the previous tuning field", _T),
+    Key("tuning-next", "down", "select_field(1)", "select the next tuning field", _T),
+    Key("tuning-fine-down", "left,left_square_bracket", "step(-1,0)", "selected field: fine step down", _T),
+    Key("tuning-fine-up", "right,right_square_bracket", "step(1,0)", "selected field: fine step up", _T),
+    Key("tuning-coarse-down", "shift+left,left_curly_bracket", "step(-1,1)", "selected field: coarse step down", _T),
+    Key("tuning-coarse-up", "shift+right,right_curly_bracket", "step(1,1)", "selected field: coarse step up", _T),
+    Key("alpha-fine-down", "minus", "alpha(-1,0)", "α fine step down (0.1)", _T),
+    Key("alpha-fine-up", "equals_sign", "alpha(1,0)", "α fine step up (0.1)", _T),
+    Key("alpha-coarse-down", "underscore", "alpha(-1,1)", "α coarse step down (1)", _T),
+    Key("alpha-coarse-up", "plus", "alpha(1,1)", "α coarse step up (1)", _T),
+    Key("tuning-type", "enter", "type_value", "type a value for the selected field", _T),
+    Key("tuning-undo", _both("u"), "undo", "undo the last tuning change", _T),
+    Key("preset-milling", "1", "preset('milling')", "preset milling (Δr_o 1, Δr_a 14)", _T),
+    Key("preset-parallel", "2", "preset('parallel')", "preset parallel (Δr_o 12, Δr_a 14)", _T),
+    Key("preset-soft", "3", "preset('soft')", "preset soft (K 0.5 I, B 0.25 I)", _T),
+    Key("preset-stiff", "4", "preset('stiff')", "preset stiff (K 2 I, B 1 I)", _T),
     # keyboard operator
-    Key("v", "v", "hand_select", "switch the active hand (left/right)", "operator (keyboard source)"),
-    Key("w", "w", "hand_move(1,0,0)", "active hand forward", "operator (keyboard source)"),
-    Key("s", "s", "hand_move(-1,0,0)", "active hand back", "operator (keyboard source)"),
-    Key("a", "a", "hand_move(0,-1,0)", "active hand left", "operator (keyboard source)"),
-    Key("d", "d", "hand_move(0,1,0)", "active hand right", "operator (keyboard source)"),
-    Key("r", "r", "hand_move(0,0,1)", "active hand up", "operator (keyboard source)"),
-    Key("f", "f", "hand_move(0,0,-1)", "active hand down", "operator (keyboard source)"),
-    Key("q", "q", "hand_rotate(1,0)", "active hand: yaw left", "operator (keyboard source)"),
-    Key("e", "e", "hand_rotate(-1,0)", "active hand: yaw right", "operator (keyboard source)"),
-    Key("z", "z", "hand_rotate(0,1)", "active hand: pitch up", "operator (keyboard source)"),
-    Key("c", "c", "hand_rotate(0,-1)", "active hand: pitch down", "operator (keyboard source)"),
-    Key("g", "g", "hand_engage", "engage/release the active hand", "operator (keyboard source)"),
-    Key("b", "b", "hand_engage_both", "engage/release both hands", "operator (keyboard source)"),
-    Key("0", "0", "hand_reset", "both hands back to the rest point", "operator (keyboard source)"),
+    Key("hand-switch", _both("v"), "hand_select", "switch the active hand (left/right)", _O),
+    Key("hand-forward", _both("w"), "hand_move(1,0,0)", "active hand forward", _O),
+    Key("hand-back", _both("s"), "hand_move(-1,0,0)", "active hand back", _O),
+    Key("hand-left", _both("a"), "hand_move(0,-1,0)", "active hand left", _O),
+    Key("hand-right", _both("d"), "hand_move(0,1,0)", "active hand right", _O),
+    Key("hand-up", _both("r"), "hand_move(0,0,1)", "active hand up", _O),
+    Key("hand-down", _both("f"), "hand_move(0,0,-1)", "active hand down", _O),
+    Key("hand-yaw-left", _both("q"), "hand_rotate(1,0)", "active hand: yaw left", _O),
+    Key("hand-yaw-right", _both("e"), "hand_rotate(-1,0)", "active hand: yaw right", _O),
+    Key("hand-pitch-up", _both("z"), "hand_rotate(0,1)", "active hand: pitch up", _O),
+    Key("hand-pitch-down", _both("c"), "hand_rotate(0,-1)", "active hand: pitch down", _O),
+    Key("hand-engage", _both("g"), "hand_engage", "engage/release the active hand", _O),
+    Key("hands-engage", _both("b"), "hand_engage_both", "engage/release both hands", _O),
+    Key("hands-reset", "0", "hand_reset", "both hands back to the rest point", _O),
     # map and grid
-    Key("greater_than_sign,full_stop", "> .", "zoom(-1)", "map: zoom in", "map and grid"),
-    Key("less_than_sign,comma", "< ,", "zoom(1)", "map: zoom out", "map and grid"),
-    Key("m", "m", "follow", "map: follow the swarm on/off", "map and grid"),
-    Key("o", "o", "sort_grid", "grid: sort worst first / by sysid", "map and grid"),
+    Key("map-zoom-in", "greater_than_sign,full_stop", "zoom(-1)", "map: zoom in", _M),
+    Key("map-zoom-out", "less_than_sign,comma", "zoom(1)", "map: zoom out", _M),
+    Key("map-follow", _both("m"), "follow", "map: follow the swarm on/off", _M),
+    Key("grid-sort", _both("o"), "sort_grid", "grid: sort worst first / by sysid", _M),
     # console
-    Key("question_mark,f1", "? F1", "help", "this help", "console"),
-    Key("ctrl+q", "ctrl+q", "app.quit", "quit (applies the quit policy: land or hold)", "console"),
+    Key("help", "question_mark,f1", "help", "this help", _C, "help"),
+    Key("quit", "ctrl+q", "quit", "quit (applies the quit policy: land or hold)", _C, "quit", scope="app"),
 )
 
+_SHOWN = {"question_mark": "?", "left_square_bracket": "[", "right_square_bracket": "]", "left_curly_bracket": "{",
+          "right_curly_bracket": "}", "minus": "-", "equals_sign": "=", "underscore": "_", "plus": "+",
+          "greater_than_sign": ">", "full_stop": ".", "less_than_sign": "<", "comma": ",", "up": "↑", "down": "↓",
+          "left": "←", "right": "→", "shift+left": "shift+←", "shift+right": "shift+→"}
 
-def bindings() -> list[Binding]:
-    return [Binding(k.keys, k.action, k.help, show=False, priority=False) for k in KEYS]
+
+def shown(keys: str) -> str:
+    """How a key list is printed for people: ``l`` for ``l,L`` (both cases are bound), ``?`` for
+    ``question_mark``."""
+    out: list[str] = []
+    for key in keys.split(","):
+        key = key.strip()
+        if len(key) == 1 and key.isupper() and key.lower() in out:
+            continue
+        out.append(_SHOWN.get(key, key))
+    return " ".join(out)
+
+
+def binding_ids(scope: str | None = None) -> list[str]:
+    return [k.id for k in KEYS if scope is None or k.scope == scope]
+
+
+def bindings(scope: str = "screen") -> list[Binding]:
+    return [Binding(k.keys, k.action, k.footer or k.help, show=bool(k.footer), id=k.id, priority=scope == "app")
+            for k in KEYS if k.scope == scope]

@@ -20,8 +20,10 @@ class TuningChanged(Message):
 
 @dataclass
 class ActionFinished(Message):
-    """A group action came back with its per-vehicle result table."""
+    """A group or one-vehicle action came back with its per-vehicle result table. ``verb`` is a
+    key of ``verbs.FLEET`` (``sysid`` None) or of ``verbs.VEHICLE`` (for ``sysid``)."""
 
     verb: str
     result: GroupResult | None
     error: str = ""
+    sysid: int | None = None

@@ -116,7 +116,8 @@ class LoopPort(Protocol):
 
 SWITCH_INTERVAL_S = 0.001
 
-ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all")
+ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all", "leave_swarm",
+           "rejoin_swarm")  # Gcs verbs; each takes sysids=[...] for some vehicles only
 
 
 @dataclass

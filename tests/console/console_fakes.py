@@ -102,6 +102,7 @@ class FakePort:
         if self.act_result is not None:
             return self.act_result(verb, kwargs)
         sysids = [int(s) for s in self.snap.fleet.sysid] if self.snap is not None else []
+        sysids = [int(s) for s in kwargs.get("sysids") or sysids]  # as Gcs does: sysids=None is everyone
         return GroupResult(verb, tuple(ActionRow(s, True, "accepted") for s in sysids))
 
     async def wait_ready(self, timeout_s: float) -> None:

@@ -11,7 +11,7 @@ from textual.widgets import Input, Label
 from gcs.console import ConsoleSettings, make_console
 from gcs.console.keymap import KEYS
 from gcs.console.model import Severity
-from gcs.console.screens import ConsoleScreen, HelpScreen, KillConfirm, ValuePrompt
+from gcs.console.screens import ConfirmAction, ConsoleScreen, HelpScreen, KillConfirm, ValuePrompt
 from gcs.console.widgets import FleetGrid, MapPanel, SwarmPanel
 
 SHOTS = Path(os.environ.get("CONSOLE_SHOTS", "/tmp/swarmgcs-console-shots"))
@@ -69,17 +69,17 @@ async def test_kill_needs_the_typed_word() -> None:
     app = make_console(port)
     async with app.run_test(size=(140, 44)) as pilot:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="main screen")
-        await pilot.press("K")
+        await pilot.press("ctrl+k")
         await wait_for(pilot, lambda: isinstance(app.screen, KillConfirm), what="kill dialog")
         await pilot.press("k", "i", "l", "enter")  # lower case, short: not the word
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="dialog closed")
-        await pilot.press("K")
+        await pilot.press("ctrl+k")
         await wait_for(pilot, lambda: isinstance(app.screen, KillConfirm), what="kill dialog")
         await pilot.press("escape")
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="dialog closed")
         await pilot.pause()
         assert port.actions == []  # nothing was sent
-        await pilot.press("K")
+        await pilot.press("ctrl+k")
         await wait_for(pilot, lambda: isinstance(app.screen, KillConfirm), what="kill dialog")
         await pilot.press("K", "I", "L", "L", "enter")
         await wait_for(pilot, lambda: port.actions != [], what="kill sent")
@@ -97,11 +97,17 @@ async def test_group_actions_show_per_vehicle_results() -> None:
     app = make_console(port, ConsoleSettings(takeoff_alt_m=7.0))
     async with app.run_test(size=(140, 44)) as pilot:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="main screen")
-        await pilot.press("A", "T")
+        for key in ("ctrl+a", "ctrl+t"):  # each asks first
+            await pilot.press(key)
+            await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what="y/n dialog")
+            await pilot.press("y")
+            await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="dialog closed")
         await wait_for(pilot, lambda: len(_screen(app).last_result) == 2, what="two results")
         assert port.actions == [("arm_all", {}), ("takeoff_all", {"alt_m": 7.0, "separation_m": 1.0})]
         shown = str(app.screen.query_one("#actions").render())
-        assert "1/2 ok" in shown and "2:✗ timeout" in shown
+        assert "1/2 ok" in shown and "2:✗ timeout (3 tries)" in shown
+        notes = app.screen.query_one(FleetGrid).notes  # and next to each vehicle
+        assert "take off all ✓" in notes[1].plain and "take off all ✗ timeout" in notes[2].plain
 
 
 async def test_grid_reflects_a_vehicle_going_lost() -> None:
@@ -162,8 +168,8 @@ async def test_help_lists_every_key() -> None:
         text = console.export_text()
         for k in KEYS:
             assert k.help in text, k
-        bound = {b.action for b in ConsoleScreen.BINDINGS}
-        assert {k.action for k in KEYS if not k.action.startswith("app.")} <= bound
+        bound = {b.id for cls in (ConsoleScreen, FleetGrid, type(app)) for b in cls.BINDINGS}
+        assert {k.id for k in KEYS} == bound
         await pilot.press("escape")
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="help closed")
 

@@ -1,5 +1,5 @@
-from .dialogs import KillConfirm, ValuePrompt
+from .dialogs import ConfirmAction, KillConfirm, ValuePrompt
 from .help import HelpScreen
 from .main import ConsoleScreen
 
-__all__ = ["ConsoleScreen", "HelpScreen", "KillConfirm", "ValuePrompt"]
+__all__ = ["ConfirmAction", "ConsoleScreen", "HelpScreen", "KillConfirm", "ValuePrompt"]

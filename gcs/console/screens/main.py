@@ -13,11 +13,12 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, RichLog, Static
 
-from gcs.loop import GroupResult, LoopSnapshot
+from gcs.loop import LoopSnapshot
 
 from ..keymap import bindings
 from ..map_render import MapLayers
 from ..messages import ActionFinished, TuningChanged
+from ..verbs import FLEET
 from ..model import History, SafetyCounter, fleet_rows, swarm_summary, unsafe_agents
 from ..oplog import OperatorLog, settings_record
 from ..port import LoopPort, PortStatus
@@ -32,14 +33,12 @@ from ..tuning_edit import (
 )
 from ..widgets import FleetGrid, InfluencePanel, MapPanel, SwarmPanel, TuningPanel
 from ..widgets._text import set_text
-from .dialogs import KillConfirm, ValuePrompt
+from .action_keys import ActionKeys
+from .dialogs import ValuePrompt
 from .help import HelpScreen
 
 MAP_PERIOD_S = 0.2  # wall seconds: the map redraws at 5 Hz
 SPARK_PERIOD_S = 1.0  # the 60 s sparklines redraw once a second (loop time); the numbers at 10 Hz
-
-VERB_LABEL = {"arm_all": "arm all", "takeoff_all": "take off", "start_swarm": "start swarm", "hold_all": "hold",
-              "land_all": "land", "rtl_all": "RTL", "kill_all": "KILL"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,6 +51,7 @@ class ConsoleSettings:
     autostart: bool = False  # arm, take off and start the swarm once the loop is ready
     auto_quit_s: float | None = None  # headless runs: quit after this many seconds
     ready_timeout_s: float = 180.0
+    keymap: tuple[tuple[str, str], ...] = ()  # (binding id, keys) from the keymap file (keymap_file.py)
 
 
 def _time(snap: LoopSnapshot | None) -> str:
@@ -64,9 +64,9 @@ class EventLog(RichLog):
     can_focus = False
 
 
-class ConsoleScreen(Screen[None]):
+class ConsoleScreen(ActionKeys, Screen[None]):
     BINDINGS = bindings()
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # nothing: ↑ ↓ belong to the tuning panel until the grid is clicked or tabbed to
     DEFAULT_CSS = """
     ConsoleScreen #left { width: 3fr; }
     ConsoleScreen #right { width: 2fr; min-width: 44; }
@@ -93,7 +93,7 @@ class ConsoleScreen(Screen[None]):
         self.last_tick = -1
         self._spark_t_s = -math.inf
         self._map_wall_s = -math.inf
-        self.last_result: dict[str, GroupResult] = {}
+        self._init_actions()
 
     # ------------------------------------------------------------------ layout
     def compose(self) -> ComposeResult:
@@ -106,8 +106,8 @@ class ConsoleScreen(Screen[None]):
                 yield SwarmPanel(id="swarm")
                 yield TuningPanel(id="tuning")
                 yield InfluencePanel(id="influence")
-                yield Static("no actions yet  (A arm · T take off · S swarm · H hold · L land · R RTL · K kill)",
-                             id="actions")
+                yield Static("no actions yet: select a vehicle (j/k or a click) for its keys; the footer and ? "
+                             "(help) list them", id="actions")
                 yield EventLog(id="log", max_lines=1000, wrap=False, markup=False)
         yield Footer()
 
@@ -129,7 +129,7 @@ class ConsoleScreen(Screen[None]):
         for verb, kwargs in (("arm_all", {}), ("takeoff_all", {"alt_m": self.settings.takeoff_alt_m,
                                                               "separation_m": self.settings.takeoff_separation_m}),
                              ("start_swarm", {})):
-            self.log_line(f"autostart → {VERB_LABEL[verb]}")
+            self.log_line(f"autostart → {FLEET[verb].label}")
             snap = self.port.latest()
             self.oplog.write("action", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb=verb,
                              kwargs=kwargs, by="autostart")
@@ -170,7 +170,7 @@ class ConsoleScreen(Screen[None]):
 
     def show_snapshot(self, snap: LoopSnapshot) -> None:
         env = self.port.environment
-        self.query_one(FleetGrid).update_rows(fleet_rows(snap, env))
+        self.query_one(FleetGrid).update_rows(fleet_rows(snap, env), self.vehicle_notes(snap))
         summary = swarm_summary(snap)
         self.unsafe_now = self.safety.update(snap, env)
         self.history.add(snap.t_s, p_group=summary.p_group, m_group=summary.m_group,
@@ -276,61 +276,6 @@ class ConsoleScreen(Screen[None]):
         self.app.push_screen(ValuePrompt(f"{spec.label} ({spec.unit or 'no unit'}, {spec.minimum:g}..{spec.maximum:g})",
                                          current, check), done)
 
-    # ------------------------------------------------------------------ actions
-    def action_group(self, verb: str) -> None:
-        kwargs: dict[str, object] = {}
-        if verb == "takeoff_all":
-            kwargs = {"alt_m": self.settings.takeoff_alt_m, "separation_m": self.settings.takeoff_separation_m}
-        self._launch(verb, kwargs)
-
-    def action_kill(self) -> None:
-        def done(confirmed: bool | None) -> None:
-            if confirmed:
-                self._launch("kill_all", {"confirm": True})
-            else:
-                self.log_line("kill cancelled: KILL was not typed; nothing sent", "yellow")
-                self._set_actions(Text("kill cancelled: nothing sent", style="yellow"))
-        self.app.push_screen(KillConfirm(), done)
-
-    def _launch(self, verb: str, kwargs: dict[str, object]) -> None:
-        label = VERB_LABEL[verb]
-        snap = self.port.latest()
-        self.oplog.write("action", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb=verb,
-                         kwargs=kwargs)
-        self.log_line(f"→ {label}")
-        self._set_actions(Text(f"{label}: sent, waiting for ACKs…", style="yellow"))
-        self.run_worker(self._run_action(verb, kwargs), group="actions", exit_on_error=False)
-
-    async def _run_action(self, verb: str, kwargs: dict[str, object]) -> None:
-        try:
-            result = await self.port.act(verb, **kwargs)
-        except Exception as exc:  # noqa: BLE001 - shown to the operator, the console carries on
-            self.post_message(ActionFinished(verb, None, f"{type(exc).__name__}: {exc}"))
-            return
-        self.post_message(ActionFinished(verb, result))
-
-    def on_action_finished(self, message: ActionFinished) -> None:
-        label = VERB_LABEL[message.verb]
-        snap = self.port.latest()
-        if message.result is None:
-            self.log_line(f"{label}: failed: {message.error}", "red")
-            self._set_actions(Text(f"{label}: failed: {message.error}", style="bold red"))
-            self.oplog.write("action_result", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None,
-                             verb=message.verb, error=message.error)
-            return
-        r = message.result
-        self.last_result[message.verb] = r
-        self.oplog.write("action_result", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None,
-                         verb=message.verb, rows=[[row.sysid, row.ok, row.outcome, row.detail] for row in r.rows])
-        self.log_line(f"{label}: {r.describe()}", "" if r.ok else "red")
-        out = Text(f"{label}: {len(r.succeeded)}/{len(r.rows)} ok\n", style="green" if r.ok else "bold red")
-        for row in r.rows:
-            out.append(f"{row.sysid}:{'✓' if row.ok else '✗ ' + row.outcome} ", style="green" if row.ok else "red")
-        self._set_actions(out)
-
-    def _set_actions(self, text: Text) -> None:
-        set_text(self.query_one("#actions", Static), text)
-
     # ------------------------------------------------------------------ keyboard operator
     def _keyboard(self) -> object | None:
         source = self.port.source
@@ -385,6 +330,9 @@ class ConsoleScreen(Screen[None]):
     def action_follow(self) -> None:
         self.query_one(MapPanel).toggle_follow()
 
+    def action_select_vehicle(self, delta: int) -> None:
+        self.query_one(FleetGrid).move_selection(delta)
+
     def action_sort_grid(self) -> None:
         grid = self.query_one(FleetGrid)
         grid.worst_first = not grid.worst_first
@@ -393,4 +341,4 @@ class ConsoleScreen(Screen[None]):
             grid.update_rows(fleet_rows(snap, self.port.environment))
 
     def action_help(self) -> None:
-        self.app.push_screen(HelpScreen())
+        self.app.push_screen(HelpScreen(getattr(self.app, "keymap", {})))

@@ -1,5 +1,6 @@
 """End to end: ``swarmgcs console --embedded 3 --model point`` as the CLI builds it, driven by
-keys: arm, take off, start the swarm, change α, quit (lands, stops the vehicles' processes)."""
+keys: arm, take off, start the swarm (each confirmed), change α, one vehicle leaves the swarm and
+rejoins it, quit (lands, stops the vehicles' processes)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from console_fakes import wait_for
 from gcs.console import cli, make_console
 from gcs.console.port import PortStatus
 from gcs.console.proc_port import ProcessPort
-from gcs.console.screens import ConsoleScreen
+from gcs.console.screens import ConfirmAction, ConsoleScreen
 from gcs.console.widgets import FleetGrid
 
 PORT_OFFSET = 12000 + (os.getpid() % 50) * 20  # away from PX4's own ports: no port lock needed
@@ -57,8 +58,11 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
             await port.wait_ready(90.0)
             grid = screen.query_one(FleetGrid)
             await wait_for(pilot, lambda: len(grid.rows_shown) == 3, timeout_s=20.0, what="3 rows")
-            for key, verb, timeout in (("A", "arm_all", 20.0), ("T", "takeoff_all", 60.0), ("S", "start_swarm", 30.0)):
+            for key, verb, timeout in (("ctrl+a", "arm_all", 20.0), ("ctrl+t", "takeoff_all", 60.0),
+                                       ("ctrl+s", "start_swarm", 30.0)):
                 await pilot.press(key)
+                await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what=f"{verb}: y/n")
+                await pilot.press("y")
                 await wait_for(pilot, lambda v=verb: v in screen.last_result, timeout_s=timeout, what=verb)
                 assert screen.last_result[verb].ok, screen.last_result[verb].describe()
             def members() -> bool:
@@ -77,6 +81,18 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
             await wait_for(pilot, lambda: abs(port.latest().tuning.alpha - 4.9) < 1e-9, what="alpha 4.9 in the loop")
             await wait_for(pilot, lambda: np.linalg.norm(port.latest().fleet.vel_ned, axis=1).mean() > 1.0,
                            timeout_s=30.0, what="the swarm flying (mean speed > 1 m/s)")
+            # sysid 2 leaves the swarm (through the loop's process) and rejoins it
+            await pilot.press("j", "j", "i")
+            await wait_for(pilot, lambda: "leave" in screen.last_result, timeout_s=20.0, what="leave ACK")
+            assert screen.last_result["leave"].ok, screen.last_result["leave"].describe()
+            await wait_for(pilot, lambda: port.latest().excluded == (2,) and not port.latest().members[1]
+                           and bool(port.latest().members[[0, 2]].all()), what="sysid 2 out of the swarm")
+            assert "leave swarm ✓" in grid.notes[2].plain and "out" in grid.notes[2].plain
+            await pilot.press("p")
+            await wait_for(pilot, lambda: "rejoin" in screen.last_result, timeout_s=30.0, what="rejoin ACK")
+            assert screen.last_result["rejoin"].ok, screen.last_result["rejoin"].describe()
+            await wait_for(pilot, lambda: port.latest().excluded == () and bool(port.latest().members.all()),
+                           timeout_s=20.0, what="sysid 2 back in the swarm")
             await pilot.press("g")  # keyboard operator: engage the left hand, in the loop's process
             await wait_for(pilot, lambda: port.source.last_pair is not None and port.source.last_pair.left.engaged,
                            what="left hand engaged")

@@ -73,7 +73,7 @@ async def test_a_loop_that_cannot_start_says_why(tmp_path: Path) -> None:
                 status = app.screen.query_one("#status")
                 await wait_for(pilot, lambda: "failed" in str(status.render()), what="status line")
                 assert f"{14540 + offset}" in port.status_detail
-                await pilot.press("A")  # an action on a failed loop is refused, not crashed on
+                await pilot.press("ctrl+l")  # an action (land all) on a failed loop is refused, not crashed on
                 await wait_for(pilot, lambda: "not ready" in str(app.screen.query_one("#actions").render()),
                                what="refusal shown")
         finally:

@@ -103,7 +103,7 @@ KEYS: tuple[Key, ...] = (
     Key("grid-sort", _both("o"), "sort_grid", "grid: sort worst first / by sysid", _M),
     # console
     Key("help", "question_mark,f1", "help", "this help", _C, "help"),
-    Key("quit", "ctrl+q", "quit", "quit (applies the quit policy: land or hold)", _C, "quit", scope="app"),
+    Key("quit", "ctrl+q", "quit", "quit (applies the quit policy: land or hold)", _C, scope="app"),
 )
 
 _SHOWN = {"question_mark": "?", "left_square_bracket": "[", "right_square_bracket": "]", "left_curly_bracket": "{",

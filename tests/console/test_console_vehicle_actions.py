@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 from console_fakes import FakePort, make_fleet, make_snapshot, wait_for
-from textual.widgets import Input
+from textual.command import CommandPalette
+from textual.widgets import Input, OptionList
 from textual.widgets._footer import FooterKey
 
 from gcs.console import ConsoleSettings, cli, make_console
@@ -167,6 +168,24 @@ async def test_fleet_actions_ask_first_cancel_sends_nothing(key: str, verb: str)
         assert [v for v, _ in port.actions] == [verb]
 
 
+async def test_the_command_palette_runs_actions_with_their_confirmation() -> None:
+    port = FakePort(make_snapshot(make_fleet(4)))
+    app = make_console(port)
+    async with app.run_test(size=(150, 46)) as pilot:
+        await _started(app, pilot)
+        await pilot.press("ctrl+p")
+        await wait_for(pilot, lambda: isinstance(app.screen, CommandPalette), what="palette")
+        await pilot.press(*"arm all")
+        results = app.screen.query_one(OptionList)
+        await wait_for(pilot, lambda: results.option_count > 0 and "arm all" in str(results.get_option_at_index(0).prompt),
+                       what="arm all found")
+        await pilot.press("down", "enter")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what="arm: y/n")
+        await pilot.press("y")
+        await wait_for(pilot, lambda: port.actions != [], what="arm sent")
+        assert port.actions == [("arm_all", {})]
+
+
 async def test_caps_lock_keeps_letters_away_from_fleet_actions() -> None:
     """With Caps Lock on, A T S R H L K used to arm, take off, start, RTL, hold, land and kill
     the whole fleet. Now upper case is the same key as lower case: none of them is fleet-wide."""
@@ -182,13 +201,16 @@ async def test_caps_lock_keeps_letters_away_from_fleet_actions() -> None:
 async def test_footer_shows_the_main_keys() -> None:
     port = FakePort(make_snapshot(make_fleet(4)))
     app = make_console(port)
-    async with app.run_test(size=(200, 46)) as pilot:
+    async with app.run_test(size=(120, 40)) as pilot:  # the narrowest layout we test: all of them fit
         await _started(app, pilot)
         await wait_for(pilot, lambda: len(app.screen.query(FooterKey)) > 5, what="footer keys")
+        keys = sorted(app.screen.query(FooterKey), key=lambda k: k.region.x)
+        for a, b in zip(keys, keys[1:], strict=False):
+            assert a.region.right <= b.region.x and b.region.right <= 120, (a.description, b.description)
         shown = {(k.key_display, k.description) for k in app.screen.query(FooterKey)}
         described = {d for _, d in shown}
         assert {"select", "land", "hold", "RTL", "leave", "rejoin", "kill", "arm all", "take off", "start",
-                "RTL all", "help", "quit"} <= described, shown
+                "RTL all", "help"} <= described, shown
         assert ("^a", "arm all") in shown or ("ctrl+a", "arm all") in shown, shown
 
 

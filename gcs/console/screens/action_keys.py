@@ -1,7 +1,7 @@
 """The main screen's action keys: fleet-wide and one-vehicle verbs, their confirmations, their
 results (per vehicle: in the grid's note column, the actions panel, the event log and the
-operator log). A mixin of ``ConsoleScreen``, which provides ``port``, ``settings``, ``oplog`` and
-``log_line``."""
+operator log). ``ConsoleScreen`` derives from ``ActionKeys`` and provides ``port``, ``settings``,
+``oplog`` and ``log_line``; the widgets it needs are a ``FleetGrid`` and a ``#actions`` Static."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from rich.text import Text
+from textual.screen import Screen
 from textual.widgets import Static
 
 from gcs.loop import ActionRow, GroupResult, LoopSnapshot
@@ -60,10 +61,13 @@ def _targets(snap: LoopSnapshot | None, joins: bool) -> tuple[list[int], list[in
     return [s for s in heard if s not in out], out
 
 
-class ActionKeys:
+class ActionKeys(Screen[None]):
     port: LoopPort
     oplog: OperatorLog
     settings: Any
+
+    def log_line(self, text: str, style: str = "") -> None:
+        raise NotImplementedError
 
     def _init_actions(self) -> None:
         self.last_result: dict[str, GroupResult] = {}
@@ -92,7 +96,7 @@ class ActionKeys:
                     self._launch(verb, kwargs, None)
                 else:
                     self._cancelled(verb, None, "not confirmed")
-            self.app.push_screen(ConfirmAction(f"{verb.label}?", detail), answered)  # type: ignore[attr-defined]
+            self.app.push_screen(ConfirmAction(f"{verb.label}?", detail), answered)
             return
         self._launch(verb, kwargs, None)
 
@@ -107,13 +111,13 @@ class ActionKeys:
         self._launch(verb, {"sysids": [sysid]}, sysid)
 
     def _selected_vehicle(self) -> int | None:
-        sysid = self.query_one(FleetGrid).selected  # type: ignore[attr-defined]
+        sysid = self.query_one(FleetGrid).selected
         snap = self.port.latest()
         if sysid is None or snap is None or sysid not in {int(s) for s in snap.fleet.sysid}:
             why = "select a vehicle first (j/k, or click its row)" if sysid is None else f"sysid {sysid} is not in the fleet"
-            self.log_line(f"no vehicle action: {why}", "yellow")  # type: ignore[attr-defined]
+            self.log_line(f"no vehicle action: {why}", "yellow")
             self._set_actions(Text(f"no vehicle action: {why}", style="yellow"))
-            self.app.bell()  # type: ignore[attr-defined]
+            self.app.bell()
             return None
         return sysid
 
@@ -123,11 +127,11 @@ class ActionKeys:
                 self._launch(verb, kwargs, sysid)
             else:
                 self._cancelled(verb, sysid, "the word was not typed")
-        self.app.push_screen(KillConfirm(sysid), done)  # type: ignore[attr-defined]
+        self.app.push_screen(KillConfirm(sysid), done)
 
     def _cancelled(self, verb: Verb, sysid: int | None, why: str) -> None:
         who = f"sysid {sysid} " if sysid is not None else ""
-        self.log_line(f"{who}{verb.label} cancelled: {why}; nothing sent", "yellow")  # type: ignore[attr-defined]
+        self.log_line(f"{who}{verb.label} cancelled: {why}; nothing sent", "yellow")
         self._set_actions(Text(f"{who}{verb.label} cancelled: nothing sent", style="yellow"))
 
     # ------------------------------------------------------------------ sending
@@ -136,22 +140,22 @@ class ActionKeys:
         self.oplog.write("action", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None,
                          verb=verb.port_verb, kwargs=kwargs)
         who = f"sysid {sysid} " if sysid is not None else ""
-        self.log_line(f"→ {who}{verb.label}")  # type: ignore[attr-defined]
+        self.log_line(f"→ {who}{verb.label}")
         self._set_actions(Text(f"{who}{verb.label}: sent, waiting for ACKs…", style="yellow"))
         targets = [sysid] if sysid is not None else _targets(snap, verb.joins)[0]
         for s in targets:
             self.notes[s] = Note(verb.label, None)
         self._refresh_notes()
-        self.run_worker(self._run_action(verb, kwargs, sysid), group="actions",  # type: ignore[attr-defined]
+        self.run_worker(self._run_action(verb, kwargs, sysid), group="actions",
                         exit_on_error=False)
 
     async def _run_action(self, verb: Verb, kwargs: dict[str, object], sysid: int | None) -> None:
         try:
             result = await self.port.act(verb.port_verb, **kwargs)
         except Exception as exc:  # noqa: BLE001 - shown to the operator, the console carries on
-            self.post_message(ActionFinished(verb.name, None, f"{type(exc).__name__}: {exc}", sysid))  # type: ignore[attr-defined]
+            self.post_message(ActionFinished(verb.name, None, f"{type(exc).__name__}: {exc}", sysid))
             return
-        self.post_message(ActionFinished(verb.name, result, "", sysid))  # type: ignore[attr-defined]
+        self.post_message(ActionFinished(verb.name, result, "", sysid))
 
     def on_action_finished(self, message: ActionFinished) -> None:
         verb = FLEET[message.verb] if message.sysid is None else VEHICLE[message.verb]
@@ -163,7 +167,7 @@ class ActionKeys:
                 if note.row is None and note.label == verb.label:
                     self.notes[s] = Note(verb.label, None, message.error)
             self._refresh_notes()
-            self.log_line(f"{who}{verb.label}: failed: {message.error}", "red")  # type: ignore[attr-defined]
+            self.log_line(f"{who}{verb.label}: failed: {message.error}", "red")
             self._set_actions(Text(f"{who}{verb.label}: failed: {message.error}", style="bold red"))
             self.oplog.write("action_result", **at, verb=verb.port_verb, error=message.error)
             return
@@ -179,10 +183,10 @@ class ActionKeys:
             tries = f" ({row.attempts} {'try' if row.attempts == 1 else 'tries'})" if row.attempts else ""
             line = f"{who}{verb.label}: {'✓' if row.ok else '✗'} {ack_text(row)}{tries}" + (
                 f" {row.detail}" if row.detail and not row.ok and row.outcome != "rejected" else "")
-            self.log_line(line, "" if row.ok else "red")  # type: ignore[attr-defined]
+            self.log_line(line, "" if row.ok else "red")
             self._set_actions(Text(line, style="green" if row.ok else "bold red"))
             return
-        self.log_line(f"{verb.label}: {r.describe()}", "" if r.ok else "red")  # type: ignore[attr-defined]
+        self.log_line(f"{verb.label}: {r.describe()}", "" if r.ok else "red")
         out = Text(f"{verb.label}: {len(r.succeeded)}/{len(r.rows)} ok\n", style="green" if r.ok else "bold red")
         for row in r.rows:
             out.append(f"{row.sysid}:{'✓' if row.ok else '✗ ' + ack_text(row)} ", style="green" if row.ok else "red")
@@ -194,11 +198,11 @@ class ActionKeys:
         return {s: note_text(self.notes.get(s), s in excluded) for s in set(self.notes) | excluded}
 
     def _refresh_notes(self) -> None:
-        grid = self.query_one(FleetGrid)  # type: ignore[attr-defined]
+        grid = self.query_one(FleetGrid)
         grid.update_rows(grid.rows_shown, self.vehicle_notes(self.port.latest()))
 
     def _set_actions(self, text: Text) -> None:
-        set_text(self.query_one("#actions", Static), text)  # type: ignore[attr-defined]
+        set_text(self.query_one("#actions", Static), text)
 
 
 def _ids(sysids: list[int]) -> str:

@@ -10,11 +10,11 @@ import numpy as np
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import Footer, RichLog, Static
 
 from gcs.loop import LoopSnapshot
 
+from ..commands import ActionCommands
 from ..keymap import bindings
 from ..map_render import MapLayers
 from ..messages import ActionFinished, TuningChanged
@@ -64,8 +64,9 @@ class EventLog(RichLog):
     can_focus = False
 
 
-class ConsoleScreen(ActionKeys, Screen[None]):
+class ConsoleScreen(ActionKeys):
     BINDINGS = bindings()
+    COMMANDS = {ActionCommands}  # ctrl+p: the vehicle and fleet actions by name
     AUTO_FOCUS = ""  # nothing: ↑ ↓ belong to the tuning panel until the grid is clicked or tabbed to
     DEFAULT_CSS = """
     ConsoleScreen #left { width: 3fr; }
@@ -109,7 +110,7 @@ class ConsoleScreen(ActionKeys, Screen[None]):
                 yield Static("no actions yet: select a vehicle (j/k or a click) for its keys; the footer and ? "
                              "(help) list them", id="actions")
                 yield EventLog(id="log", max_lines=1000, wrap=False, markup=False)
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.query_one("#actions", Static).border_title = "actions"

@@ -10,6 +10,9 @@ child's own), and a small server in the child's main thread talks to the console
     console -> child   ("tuning", Tuning) ("params", CouzinParams) ("act", id, verb, kwargs)
                        ("hand", method, args, kwargs)  (keyboard operator) ("close",)
 
+``verb`` is one of ``port.ACTIONS`` (a ``Gcs`` verb); one-vehicle actions pass ``sysids=[s]`` in
+``kwargs`` (leave/rejoin the swarm too: the exclusion lives in the child's loop).
+
 Snapshots only replace each other on the console's side (a latest-value slot). If the console
 dies, the pipe closes and the child applies the quit policy and stops the vehicles by itself.
 """

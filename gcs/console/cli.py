@@ -102,7 +102,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     if not args.speed_factor > 0:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
     try:
-        keymap, _ = resolve_keymap(getattr(args, "keymap", None))
+        keymap, keymap_file = resolve_keymap(getattr(args, "keymap", None))
     except KeymapError as exc:
         raise BadInput(str(exc)) from None
     if args.web and args.web_host not in ("127.0.0.1", "localhost", "::1") and not args.allow_remote:
@@ -147,6 +147,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless, keymap=tuple(keymap.items()),
+                               keymap_file=str(keymap_file or ""),
                                title=f"swarmgcs console · {where} · operator {op_cfg['kind']}")
     return cfg, settings, run_dir
 

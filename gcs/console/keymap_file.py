@@ -2,10 +2,11 @@
 
     # ~/.config/swarmgcs/keymap.toml (or --keymap FILE)
     [keys]
-    vehicle-land = "x,X"        # Textual key names, comma separated; both cases for letters
+    vehicle-land = "x"          # Textual key names, comma separated
     fleet-arm = "f2"
 
-Every id must be one of ``keymap.KEYS``; every key a name Textual knows; after the remap no key
+Every id must be one of ``keymap.KEYS``; every key a name Textual knows; a letter is bound in both
+cases (``x`` means ``x,X``: Caps Lock must not change what a key does); after the remap no key
 may do two things on the same screen. Anything else is a ``KeymapError`` whose message is one
 line naming the file, the key and what was expected (the CLI prints it and exits 2).
 """
@@ -23,7 +24,7 @@ from textual.keys import Keys, _character_to_key
 
 from .keymap import KEYS
 
-__all__ = ["KeymapError", "default_keymap_path", "load_keymap", "resolve_keymap", "validate_keymap"]
+__all__ = ["KeymapError", "both_cases", "default_keymap_path", "load_keymap", "resolve_keymap", "validate_keymap"]
 
 MODIFIERS = ("ctrl", "shift", "alt", "meta", "super", "hyper")
 _NAMED = {k.value for k in Keys}
@@ -61,6 +62,15 @@ def _normalise(keys: str) -> list[str]:
     return [_character_to_key(k.strip()) if len(k.strip()) == 1 else k.strip() for k in keys.split(",")]
 
 
+def both_cases(keys: str) -> str:
+    """``x`` -> ``x,X`` (and ``X`` -> ``X,x``): a letter key means the letter in either case."""
+    out = [k.strip() for k in keys.split(",")]
+    for k in list(out):
+        if len(k) == 1 and k.isascii() and k.isalpha() and k.swapcase() not in out:
+            out.append(k.swapcase())
+    return ",".join(out)
+
+
 def validate_keymap(keymap: Mapping[str, object], where: str) -> dict[str, str]:
     """Check a ``[keys]`` table (see the module docstring); returns it as id -> keys."""
     by_id = {k.id: k for k in KEYS}
@@ -78,7 +88,7 @@ def validate_keymap(keymap: Mapping[str, object], where: str) -> dict[str, str]:
             if not _valid_key(key):
                 raise KeymapError(f"{where}: keys.{binding_id}: {key!r} is not a key name; expected e.g. \"l\", "
                                   "\"ctrl+a\", \"f2\", \"question_mark\"")
-        out[binding_id] = value
+        out[binding_id] = both_cases(value)
     # no key may do two things at once: the main screen's and the app's keys share one context, the
     # fleet grid's (↑ ↓ escape while it has focus) are a context of their own that overrides it
     owner: dict[tuple[str, str], str] = {}

@@ -13,7 +13,7 @@ from textual.command import CommandPalette
 from textual.widgets import Input, OptionList
 from textual.widgets._footer import FooterKey
 
-from gcs.console import ConsoleSettings, cli, make_console
+from gcs.console import cli, make_console
 from gcs.console.keymap import KEYS
 from gcs.console.keys_doc import BEGIN, END, keys_table
 from gcs.console.keymap_file import KeymapError, load_keymap, resolve_keymap, validate_keymap
@@ -216,21 +216,26 @@ async def test_footer_shows_the_main_keys() -> None:
 
 async def test_a_keymap_remaps_bindings_by_id(tmp_path: Path) -> None:
     path = tmp_path / "keymap.toml"
-    path.write_text('[keys]\nvehicle-land = "x,X"\nfleet-arm = "f2"\nvehicle-kill = "ctrl+y"\n')
+    path.write_text('[keys]\nvehicle-land = "x"\nfleet-arm = "f2"\nvehicle-kill = "ctrl+y"\n')
     keymap = load_keymap(path)
+    assert keymap["vehicle-land"] == "x,X"  # a letter in both cases: Caps Lock changes nothing
+    _, settings, _ = cli.build(_parse("--keymap", str(path), "--operator", "none", "--out", str(tmp_path / "run")))
+    assert dict(settings.keymap) == keymap and settings.keymap_file == str(path)
     port = FakePort(make_snapshot(make_fleet(4)))
-    app = make_console(port, ConsoleSettings(keymap=tuple(keymap.items())))
+    app = make_console(port, settings)
     async with app.run_test(size=(150, 46)) as pilot:
         await _started(app, pilot)
+        log = "\n".join(str(line.text) for line in app.screen.query_one("#log").lines)
+        assert f"keys: 3 remapped by {path}" in log
         await pilot.press("j", "l", "ctrl+a", "ctrl+x")  # the old keys do nothing now
         await pilot.pause()
         assert port.actions == [] and isinstance(app.screen, ConsoleScreen)
-        await pilot.press("x")
-        await wait_for(pilot, lambda: port.actions == [("land_all", {"sysids": [1]})], what="land on x")
+        await pilot.press("x", "X")
+        await wait_for(pilot, lambda: port.actions == [("land_all", {"sysids": [1]})] * 2, what="land on x and X")
         await pilot.press("f2")
         await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what="arm on f2")
         await pilot.press("y")
-        await wait_for(pilot, lambda: len(port.actions) == 2 and port.actions[1][0] == "arm_all", what="arm sent")
+        await wait_for(pilot, lambda: len(port.actions) == 3 and port.actions[2][0] == "arm_all", what="arm sent")
         await pilot.press("ctrl+y")
         await wait_for(pilot, lambda: isinstance(app.screen, KillConfirm), what="kill on ctrl+y")
         await pilot.press("escape")
@@ -283,7 +288,9 @@ def test_keymap_default_location_and_missing_file(tmp_path: Path) -> None:
 def test_default_keys_do_one_thing_each_and_swaps_are_allowed() -> None:
     assert validate_keymap({}, "defaults") == {}
     assert len({k.id for k in KEYS}) == len(KEYS)
-    validate_keymap({"vehicle-land": "ctrl+x", "vehicle-kill": "l,L"}, "swap")  # a swap is no clash
+    validate_keymap({"vehicle-land": "ctrl+x", "vehicle-kill": "l"}, "swap")  # a swap is no clash
+    with pytest.raises(KeymapError, match="'L' is also bound to vehicle-land"):  # l means l and L
+        validate_keymap({"vehicle-kill": "L"}, "caps")
 
 
 def test_docs_keys_table_is_current() -> None:

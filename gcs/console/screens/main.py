@@ -52,6 +52,7 @@ class ConsoleSettings:
     auto_quit_s: float | None = None  # headless runs: quit after this many seconds
     ready_timeout_s: float = 180.0
     keymap: tuple[tuple[str, str], ...] = ()  # (binding id, keys) from the keymap file (keymap_file.py)
+    keymap_file: str = ""  # where they came from (shown in the event log)
 
 
 def _time(snap: LoopSnapshot | None) -> str:
@@ -116,6 +117,9 @@ class ConsoleScreen(ActionKeys):
         self.query_one("#actions", Static).border_title = "actions"
         self.query_one("#log", RichLog).border_title = "events"
         self._show_tuning()
+        if self.settings.keymap:
+            self.log_line(f"keys: {len(self.settings.keymap)} remapped by {self.settings.keymap_file or 'a keymap'} "
+                          "(? shows them)")
         self.refresh_from_port()
         self.set_interval(1.0 / self.settings.refresh_hz, self.refresh_from_port)
         if self.settings.autostart:

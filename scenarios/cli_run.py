@@ -40,7 +40,7 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
             record_path: Path | None = None, sitl_options: Any = None) -> dict[str, Any]:
     """Run one scenario and write its directory; returns the metrics. Raises ScenarioError on bad input."""
     from scenarios.output import staged_run_dir, write_json, write_timeseries, write_trajectories
-    from scenarios.metrics import TIMESERIES_COLUMNS
+    from gcs.loop.metrics import TIMESERIES_COLUMNS
     from scenarios.progress import Progress
 
     scenario = load_scenario(scenario_path, overrides)

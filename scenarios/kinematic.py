@@ -16,7 +16,7 @@ from gcs import swarm
 from gcs.influence import influence_field
 from gcs.types import ControllerPair, SwarmState, SwarmView
 from scenarios.config import Scenario, ScenarioError
-from scenarios.metrics import MetricsRecorder
+from gcs.loop.metrics import MetricsRecorder
 
 __all__ = ["KinematicResult", "make_operator", "run_kinematic", "spawn_state"]
 

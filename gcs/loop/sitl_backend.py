@@ -30,6 +30,7 @@ from gcs.frames import GeoPoint
 from gcs.link import EventKind, LinkConfig
 from gcs.link.codec import SigningConfig
 from gcs.loop.api import Gcs, GcsConfig
+from gcs.loop.metrics import MetricsRecorder
 from gcs.loop.runner import LoopConfig, LoopSnapshot
 from gcs.loop.tick import TickOutput
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
@@ -55,7 +56,7 @@ class SitlOptions:
 @dataclass(frozen=True, eq=False)
 class SitlResult:
     metrics: dict[str, Any]
-    recorder: Any  # scenarios.metrics.MetricsRecorder
+    recorder: Any  # gcs.loop.metrics.MetricsRecorder
     bring_up: dict[str, str] = field(default_factory=dict)
 
 
@@ -104,10 +105,6 @@ def run_sitl(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
 async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
                          progress: Callable[[float], None] | None = None,
                          options: SitlOptions = SitlOptions()) -> SitlResult:
-    from scenarios.metrics import (
-        MetricsRecorder,  # the runner's shared recorder (same metrics as kinematic)
-    )
-
     n = scenario.n_agents
     if n > 254:
         raise SitlBringUpError(f"vehicles.count = {n}: the sitl backend runs at most 254 vehicles (MAVLink sysids)")

@@ -214,6 +214,6 @@ async def test_junk_from_many_addresses_does_not_grow_the_parser_table_without_b
         for port in range(20_000, 40_000):
             net.deliver(14540, b"\xfd\x09junk", ("127.0.0.1", port))
         assert link.fleet().n == 1
-        assert len(link._codecs) <= 1024, len(link._codecs)
+        assert len(link.codecs) <= 1024, len(link.codecs)
     finally:
         await link.close()

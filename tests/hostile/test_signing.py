@@ -183,7 +183,7 @@ async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted
                 spoof.send(14540 + offset, mavlink.MAVLink_local_position_ned_message(0, 500.0, 0.0, -10.0, 0, 0, 0))
             # pymavlink raises "Invalid signature" for an unsigned frame: the codec counts it as a bad packet
             rejects = lambda: sum(cd.signature_rejects + cd.bad_packets
-                                  for cd in gcs.link._codecs.values())
+                                  for cd in gcs.link.codecs.values())
             await _until(lambda: rejects() >= 20)
             f = gcs.fleet()
             k = f.slot_of(2)

@@ -14,7 +14,7 @@ import pytest
 from scenarios.cli_run import execute
 from scenarios.config import load_scenario, scenario_from_mapping
 from scenarios.kinematic import run_kinematic, spawn_state
-from scenarios.metrics import TIMESERIES_COLUMNS
+from gcs.loop.metrics import TIMESERIES_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[2]
 

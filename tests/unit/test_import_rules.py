@@ -19,11 +19,21 @@ FORBIDDEN: dict[str, tuple[str, ...]] = {
     "gcs/safety": ("asyncio", "pymavlink", "mavsdk", "textual", "openvr", "gcs.link", "gcs.loop",
                    "gcs.console", "vehicles", "vr_input", "scenarios", "socket"),
     "gcs/link": ("gcs.swarm", "gcs.influence", "gcs.console", "textual", "vr_input", "scenarios"),
+    "gcs/loop": ("gcs.console", "textual", "scenarios"),
+    # scenarios/ drives gcs/, never the other way round (see EXEMPT for the two front-ends)
+    "gcs": ("scenarios",),
     "gcs/console": ("gcs.link", "gcs.swarm", "gcs.influence", "pymavlink", "vehicles"),
     "vehicles": ("gcs", "vr_input", "scenarios", "textual"),
     "vr_input": ("gcs.link", "gcs.loop", "gcs.console", "gcs.swarm", "pymavlink", "vehicles", "scenarios"),
     "gcs/web": ("gcs.link", "gcs.swarm", "gcs.influence", "gcs.safety", "gcs.console", "pymavlink", "textual", "vehicles"),
     "px4_contract": ("gcs", "vehicles", "vr_input", "scenarios", "numpy", "pymavlink"),
+}
+
+
+# command-line front-ends that read a scenario *file* for the operator (``--scenario``); they are
+# entry points at the top of the stack, as scenarios/cli_run.py is, and nothing imports them
+EXEMPT: dict[str, frozenset[str]] = {
+    "gcs": frozenset({"gcs/console/cli.py", "gcs/web/cli.py"}),
 }
 
 
@@ -50,6 +60,8 @@ def test_forbidden_imports_absent(rel: str) -> None:
     files = python_files(rel)
     bad = []
     for path in files:
+        if str(path.relative_to(ROOT)) in EXEMPT.get(rel, frozenset()):
+            continue
         for name in imported_modules(path):
             for prefix in FORBIDDEN[rel]:
                 if name == prefix.rstrip(".") or name.startswith(prefix if prefix.endswith(".") else prefix + "."):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gcs.types import Environment, Wall
-from scenarios.metrics import TIMESERIES_COLUMNS, MetricsRecorder
+from gcs.loop.metrics import TIMESERIES_COLUMNS, MetricsRecorder
 
 HEAD = np.tile([1.0, 0.0, 0.0], (4, 1))
 ACTIVE = np.ones(4, bool)

@@ -3,7 +3,9 @@
 A backend feeds ``MetricsRecorder.record`` once per tick with what it knows (positions and
 headings in world NED, which agents are active, the mean influence); the recorder keeps the
 time series, the per-agent canyon bookkeeping and the trajectories, and ``summary`` turns them
-into the ``metrics.json`` dictionary. Writing is in ``scenarios.output``.
+into the ``metrics.json`` dictionary (writing it is the runner's, ``scenarios.output``). It lives
+in ``gcs.loop`` because both backends need it: the kinematic one in ``scenarios`` and the sitl one
+here, and imports run from ``scenarios`` down to ``gcs``, never up.
 """
 
 from __future__ import annotations

@@ -1,0 +1,171 @@
+"""The offboard stream: the latest world-frame velocity + yaw setpoint of every streaming vehicle,
+turned into its local frame and re-sent by the link's own timer at ``offboard_rate_hz`` (as
+MAVSDK's offboard plugin does), so that a slow tick never starves PX4's offboard watchdog."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from gcs.link.codec import encode_setpoints_v2, mavlink
+from gcs.link.core import LinkCore, tlog_time_us
+from gcs.link.enums import VELOCITY_YAW_TYPEMASK, MavComponent, MavFrame
+from gcs.link.fleet import VehicleRecord
+
+__all__ = ["Offboard"]
+
+
+class Offboard:
+    def __init__(self, core: LinkCore) -> None:
+        self._core = core
+        self.setpoints_sent = 0
+        self.ticks = 0
+        self.late = 0
+        self.send_hook: Callable[[int, float], None] | None = None  # (sysid, perf_counter) per setpoint
+
+    def start_stream(self, sysid: int) -> bool:
+        """Begin streaming setpoints to ``sysid`` (zero velocity, current heading until the loop
+        sets one). Returns False for unknown or duplicate vehicles."""
+        core = self._core
+        rec, _ = core.commandable(sysid)
+        if rec is None:
+            return False
+        if not rec.streaming:
+            rec.streaming = True
+            rec.stream_started_s = core.clock.now()
+            rec.setpoint_vel_ned = (0.0, 0.0, 0.0)
+            yaw = float(rec.attitude_rpy_rad[2])
+            rec.setpoint_yaw_rad = yaw if math.isfinite(yaw) else 0.0
+            rec.setpoint_set_s = core.clock.now()
+        return True
+
+    def stop_stream(self, sysid: int) -> None:
+        rec = self._core.vehicles.get(sysid)
+        if rec is not None:
+            rec.streaming = False
+
+    def streaming_for_s(self, sysid: int) -> float:
+        rec = self._core.vehicles.get(sysid)
+        if rec is None or not rec.streaming:
+            return 0.0
+        return self._core.clock.now() - rec.stream_started_s
+
+    def set_velocity_setpoints(self, sysids: Sequence[int], vel_ned: np.ndarray, yaw_rad: np.ndarray, *,
+                               send_now: bool = False) -> None:
+        """Latest world-frame velocity (m/s) and yaw (rad) for streaming vehicles. With
+        ``send_now`` they also go out at once (the timer then skips them this period)."""
+        now = self._core.clock.now()
+        vehicles = self._core.vehicles
+        vel_rows = np.asarray(vel_ned, dtype=float).tolist()
+        yaw_list = np.asarray(yaw_rad, dtype=float).tolist()
+        batch: list[VehicleRecord] = []
+        for k, sysid in enumerate(sysids):
+            rec = vehicles.get(int(sysid))
+            if rec is None or not rec.streaming:
+                continue
+            vx, vy, vz = vel_rows[k]
+            rec.setpoint_vel_ned = (vx, vy, vz)
+            rec.setpoint_yaw_rad = yaw_list[k]
+            rec.setpoint_set_s = now
+            batch.append(rec)
+        if send_now:
+            self.send_setpoints(batch, now)
+
+    def send_setpoints(self, recs: list[VehicleRecord], now: float) -> None:
+        """Send the latest setpoint of each record: one by one through pymavlink, or for larger
+        unsigned batches through the vectorised encoder (byte-identical frames)."""
+        core = self._core
+        cfg = core.config
+        recs = [r for r in recs if not r.duplicate]
+        if cfg.signing is not None or len(recs) < 8:
+            for rec in recs:
+                self._send_one(rec, now)
+            return
+        peers = [rec.primary_peer or rec.primary(now, cfg.lost_after_s) for rec in recs]
+        keep = [k for k, p in enumerate(peers) if p is not None]
+        recs = [recs[k] for k in keep]
+        peers = [peers[k] for k in keep]
+        if not recs:
+            return
+        vel = np.array([r.setpoint_vel_ned for r in recs], dtype=float)
+        rot = np.array([r.rot_flat for r in recs], dtype=float).reshape(-1, 3, 3)
+        vel_local = np.einsum("nji,nj->ni", rot, vel)  # R^T v
+        yaw = np.array([r.setpoint_yaw_rad + r.yaw_offset_rad for r in recs], dtype=float)
+        yaw = np.where(np.isfinite(yaw), yaw, 0.0)
+        codecs = [p.codec for p in peers]
+        seqs = np.array([c.seq for c in codecs], dtype=np.int64)  # type: ignore[attr-defined]
+        frames = encode_setpoints_v2(seqs, cfg.system_id, cfg.component_id, int(now * 1000),
+                                     np.array([r.sysid for r in recs]), vel_local, yaw, int(VELOCITY_YAW_TYPEMASK),
+                                     int(MavFrame.LOCAL_NED))
+        t_us = tlog_time_us(now)
+        hook = self.send_hook
+        tlog = core.tlog
+        for rec, peer, codec, frame in zip(recs, peers, codecs, frames, strict=True):
+            codec.advance_seq()  # type: ignore[attr-defined]
+            peer.endpoint.sendto(frame, peer.addr)
+            if tlog is not None:
+                tlog.write(rec.sysid, t_us, frame)
+            rec.setpoint_sent_s = now
+            rec.setpoints_sent += 1
+            if hook is not None:
+                hook(rec.sysid, time.perf_counter())
+        self.setpoints_sent += len(recs)
+
+    def _send_one(self, rec: VehicleRecord, now: float) -> None:
+        if rec.duplicate:
+            return
+        # world -> local: v_local = R^T v_world (R maps local to world), with plain floats
+        wx, wy, wz = rec.setpoint_vel_ned
+        r = rec.rot_flat
+        vx = r[0] * wx + r[3] * wy + r[6] * wz
+        vy = r[1] * wx + r[4] * wy + r[7] * wz
+        vz = r[2] * wx + r[5] * wy + r[8] * wz
+        yaw = rec.setpoint_yaw_rad + rec.yaw_offset_rad
+        msg = mavlink.MAVLink_set_position_target_local_ned_message(
+            int(now * 1000) & 0xFFFFFFFF, rec.sysid, MavComponent.AUTOPILOT1, MavFrame.LOCAL_NED,
+            VELOCITY_YAW_TYPEMASK, 0.0, 0.0, 0.0, vx, vy, vz, 0.0, 0.0, 0.0,
+            yaw if math.isfinite(yaw) else 0.0, 0.0)
+        if self._core.send(rec, msg):
+            rec.setpoint_sent_s = now
+            rec.setpoints_sent += 1
+            self.setpoints_sent += 1
+            if self.send_hook is not None:
+                self.send_hook(rec.sysid, time.perf_counter())
+
+    async def run_timer(self) -> None:
+        """Re-send each streaming vehicle's latest setpoint when it falls due.
+
+        The timer wakes four times per period. A vehicle is due one period after its last send;
+        while the loop itself is feeding it (``send_now`` within the last period) the timer waits
+        a little longer (period + grain/2), so that the loop's sends replace the timer's instead
+        of adding to them. Either way the wire rate stays at ``offboard_rate_hz`` (or the loop's
+        rate if that is higher) and no gap exceeds 1.25 periods.
+        """
+        core = self._core
+        clock = core.clock
+        period = 1.0 / core.config.offboard_rate_hz
+        grain = period / 4.0
+        due_free = period - grain / 2.0
+        due_fed = period + grain / 2.0
+        next_t = clock.now()
+        while core.running:
+            now = clock.now()
+            self.ticks += 1
+            due: list[VehicleRecord] = []
+            for rec in list(core.vehicles.values()):
+                if not rec.streaming:
+                    continue
+                since = now - rec.setpoint_sent_s
+                fed = rec.setpoint_sent_s == rec.setpoint_set_s and now - rec.setpoint_set_s < period
+                if since >= (due_fed if fed else due_free):
+                    due.append(rec)
+            if due:
+                self.send_setpoints(due, now)
+            next_t += grain
+            if next_t < clock.now():  # fell behind: do not burst to catch up
+                self.late += 1
+                next_t = clock.now() + grain
+            await clock.sleep_until(next_t)

@@ -1,14 +1,26 @@
-"""Shared by every test directory: run ``async def`` tests, each in a fresh event loop.
+"""Shared by every test directory: run ``async def`` tests, each in a fresh event loop, and give
+tests that bind UDP ports a port offset of their own.
 
-The project has no pytest-asyncio; this hook is all the async tests need (tests/link,
-tests/loop, tests/console, tests/chaos, tests/hostile, tests/web)."""
+The project has no pytest-asyncio; the hook below is all the async tests need (tests/link,
+tests/loop, tests/console, tests/chaos, tests/hostile, tests/web).
+
+Ports: a test that binds MAVLink ports takes the ``port_offset`` fixture, an offset held under an
+exclusive lock for the test's lifetime (``px4_contract.port_blocks``), so no two tests on this
+machine, in this pytest process or in any other, fly on the same ports. Tests that must bind
+PX4's real ports (14540.., 14549, 14550, 14580.., 18570..) take ``sitl_ports_lock`` instead."""
 
 from __future__ import annotations
 
 import asyncio
+import fcntl
 import inspect
+from collections.abc import Iterator
 
 import pytest
+
+from px4_contract.port_blocks import acquire_port_block
+
+SITL_PORTS_LOCK = "/tmp/swarmgcs-sitl-ports.lock"
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -18,3 +30,28 @@ def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> bool | None:
     kwargs = {name: pyfuncitem.funcargs[name] for name in pyfuncitem._fixtureinfo.argnames}
     asyncio.run(pyfuncitem.obj(**kwargs))
     return True
+
+
+@pytest.fixture
+def port_offset() -> Iterator[int]:
+    """A port offset for up to 50 vehicles and their GCS, this test's alone until it ends."""
+    with acquire_port_block() as block:
+        yield block.offset
+
+
+@pytest.fixture(scope="session")
+def session_port_offset() -> Iterator[int]:
+    """Like ``port_offset``, held for the whole session (for session-scoped stacks)."""
+    with acquire_port_block() as block:
+        yield block.offset
+
+
+@pytest.fixture
+def sitl_ports_lock() -> Iterator[None]:
+    """Held while a test binds PX4's own ports, so no two such tests (in any process) overlap."""
+    with open(SITL_PORTS_LOCK, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import os
 import shutil
 import tempfile
 import time
@@ -51,6 +50,7 @@ from gcs.types import (
     idle_pose,
 )
 from px4_contract import DEFAULT_HOME, FlightMode
+from px4_contract.port_blocks import acquire_port_block
 
 __all__ = ["FAULTS", "FaultOutcome", "Rig", "chaos_environment", "run_fault"]
 
@@ -73,13 +73,8 @@ class Rig:
     model: str = "point"
     speed_factor: float = 4.0
     fly_s: float = 20.0  # simulated seconds of the fault phase
-    offset: int | None = None  # port offset; None: picked from the pid
+    offset: int | None = None  # port offset; None: a port block held while the fault runs
     spacing_m: float = 5.0
-
-    def port_offset(self, attempt: int = 0) -> int:
-        if self.offset is not None:
-            return self.offset + attempt * 100
-        return 12000 + ((os.getpid() + attempt) % 20) * 100
 
 
 @dataclass
@@ -560,7 +555,10 @@ async def run_fault(name: str, rig: Rig = Rig()) -> FaultOutcome:
     o = FaultOutcome(name, rig.model, rig.n, rig.speed_factor)
     t0 = time.monotonic()
     for attempt in range(3):
-        offset = rig.port_offset(attempt)
+        # a port block no other process on this machine holds (px4_contract.port_blocks); a bind
+        # error can still come from someone who binds without the locks: the next block then
+        block = None if rig.offset is not None else await asyncio.to_thread(acquire_port_block)
+        offset = rig.offset + attempt * 100 if block is None else block.offset  # type: ignore[operator]
         try:
             await FAULTS[name](o, rig, offset)
             o.error = ""
@@ -569,6 +567,9 @@ async def run_fault(name: str, rig: Rig = Rig()) -> FaultOutcome:
             o.error = f"{type(exc).__name__}: {exc}"
             if "bind" not in str(exc) and "in use" not in str(exc) and "exited" not in str(exc):
                 break
+        finally:
+            if block is not None:
+                block.release()
     o.wall_s = time.monotonic() - t0
     o.error = o.error[:300]
     return o

@@ -18,9 +18,6 @@ from gcs.console.proc_port import ProcessPort
 from gcs.console.screens import ConsoleScreen
 from gcs.console.widgets import FleetGrid
 
-PORT_OFFSET = 12000 + (os.getpid() % 50) * 20  # away from PX4's own ports: no port lock needed
-
-
 def _processes_with(text: str) -> list[int]:
     found = []
     for entry in Path("/proc").iterdir():
@@ -34,16 +31,16 @@ def _processes_with(text: str) -> list[int]:
     return found
 
 
-def _args(tmp_path: Path, *extra: str) -> argparse.Namespace:
+def _args(tmp_path: Path, offset: int, *extra: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
     return parser.parse_args(["--embedded", "3", "--model", "point", "--speed-factor", "3", "--takeoff-alt", "4",
-                              "--port-offset", str(PORT_OFFSET), "--out", str(tmp_path), *extra])
+                              "--port-offset", str(offset), "--out", str(tmp_path), *extra])
 
 
 @pytest.mark.slow
-async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> None:
-    cfg, settings, run_dir = cli.build(_args(tmp_path))
+async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port_offset: int) -> None:
+    cfg, settings, run_dir = cli.build(_args(tmp_path, port_offset))
     # PX4 disarms an armed vehicle that does not take off within COM_DISARM_PRFLT (10 s, sim time);
     # on a busy CI box the key presses may be slower than that at this speed factor
     cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", 20.0),))
@@ -88,7 +85,7 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
     assert port.quit_result is not None and port.quit_result.action == "land" and port.quit_result.ok
     assert port._proc.exitcode == 0  # the loop's process ended
     # and the vehicles' processes too (the launcher and its workers)
-    assert _processes_with(f"--port-offset {PORT_OFFSET} ") == []
-    assert _processes_with(f'"port_offset": {PORT_OFFSET},') == []
+    assert _processes_with(f"--port-offset {port_offset} ") == []
+    assert _processes_with(f'"port_offset": {port_offset},') == []
     log = (run_dir / "operator.jsonl").read_text()
     assert '"verb":"start_swarm"' in log and "α 5 → 4.9" in log

@@ -3,7 +3,6 @@ the loop ticks with, and the run-time threads and files are left clean."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from console_fakes import wait_for
@@ -15,13 +14,9 @@ from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.runner import LoopConfig
 from gcs.types import CouzinParams, Environment, Tuning
 
-# away from PX4's ports (14540.., 14550) and from other workers
-PORT_OFFSET = 11000 + (os.getpid() % 50) * 20
-
-
-async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path) -> None:
+async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path, port_offset: int) -> None:
     cfg = GcsPortConfig(
-        gcs=GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=PORT_OFFSET),
+        gcs=GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=port_offset),
                       loop=LoopConfig(log_path=tmp_path / "ticks.jsonl")),
         params=CouzinParams(), environment=Environment(), tuning=Tuning(5.0, 1.0, 0.5), run_dir=tmp_path)
     port = GcsPort(cfg)
@@ -55,10 +50,10 @@ async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path) -> Non
     assert alphas[0] == 5.0 and 6.2 in alphas
 
 
-async def test_a_loop_that_cannot_start_says_why(tmp_path: Path) -> None:
+async def test_a_loop_that_cannot_start_says_why(tmp_path: Path, port_offset: int) -> None:
     import socket
 
-    offset = PORT_OFFSET + 10
+    offset = port_offset
     blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     blocker.bind(("127.0.0.1", 14540 + offset))  # the link's first API port is taken
     try:

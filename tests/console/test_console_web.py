@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import urllib.request
 from pathlib import Path
 
@@ -13,24 +12,21 @@ import pytest
 from gcs.console import cli
 from gcs.console.proc_port import ProcessPort
 
-PORT_OFFSET = 13000 + (os.getpid() % 40) * 20  # away from PX4's ports and from the e2e test's range
-
-
-def _args(tmp_path: Path, *extra: str) -> argparse.Namespace:
+def _args(tmp_path: Path, offset: int, *extra: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
     return parser.parse_args(["--embedded", "2", "--model", "point", "--speed-factor", "2", "--port-offset",
-                              str(PORT_OFFSET), "--out", str(tmp_path), *extra])
+                              str(offset), "--out", str(tmp_path), *extra])
 
 
 def test_remote_web_host_needs_allow_remote(tmp_path: Path) -> None:
     with pytest.raises(cli.BadInput, match="--allow-remote"):
-        cli.build(_args(tmp_path, "--web", "--web-host", "0.0.0.0"))
+        cli.build(_args(tmp_path, 0, "--web", "--web-host", "0.0.0.0"))
 
 
 @pytest.mark.slow
-async def test_console_serves_the_view_from_its_loop(tmp_path: Path) -> None:
-    cfg, _settings, run_dir = cli.build(_args(tmp_path, "--web", "--web-port", "0"))
+async def test_console_serves_the_view_from_its_loop(tmp_path: Path, port_offset: int) -> None:
+    cfg, _settings, run_dir = cli.build(_args(tmp_path, port_offset, "--web", "--web-port", "0"))
     port = ProcessPort(cfg)
     port.start()
     try:

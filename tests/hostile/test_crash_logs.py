@@ -7,7 +7,6 @@ the end, and pymavlink's own tlog reader (mavutil: test code only) reads them to
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 from gcs.chaos.logcheck import check_ticks, check_tlog
@@ -20,8 +19,8 @@ from vehicles.fleet import FleetConfig
 K = 4.0
 
 
-async def test_tlog_and_tick_log_readable_after_kill_9(tmp_path: Path) -> None:
-    offset = 12000 + (os.getpid() % 20) * 100
+async def test_tlog_and_tick_log_readable_after_kill_9(tmp_path: Path, port_offset: int) -> None:
+    offset = port_offset
     cfg = FleetConfig(count=2, model="point", speed_factor=K, port_offset=offset, bind_host="127.0.0.1",
                       home=Home(REF.lat_deg, REF.lon_deg, REF.alt_m))
     async with VehicleFleet(cfg) as vehicles:

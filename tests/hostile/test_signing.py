@@ -29,10 +29,6 @@ MSG_COMMAND_LONG = 76
 MSG_LOCAL_POSITION_NED = 32
 
 
-def _offset() -> int:
-    return 12000 + (os.getpid() % 20) * 100
-
-
 def _keys(*args: str, cwd: Path | None = None, umask: int | None = None) -> subprocess.CompletedProcess:
     pre = (lambda: os.umask(umask)) if umask is not None else None
     return subprocess.run([sys.executable, "-m", "gcs.cli", "keys", *args], capture_output=True, text=True,
@@ -123,11 +119,10 @@ async def _until(cond, timeout_s: float = 5.0) -> None:
             await asyncio.sleep(0.01)  # bounded poll of an in-process counter
 
 
-async def _signed_flight(tmp_path: Path):
+async def _signed_flight(tmp_path: Path, offset: int):
     key_file = tmp_path / "swarm.key"
     assert _keys("new", str(key_file)).returncode == 0
     key = key_file.read_bytes()
-    offset = _offset()
     cfg = FleetConfig(count=2, model="point", speed_factor=K, port_offset=offset, bind_host="127.0.0.1",
                       signing_key=key)
     capture = Capture()
@@ -144,8 +139,8 @@ async def _up(gcs: Gcs) -> None:
         assert r.ok, r.describe()
 
 
-async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted(tmp_path: Path) -> None:
-    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path)
+async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted(tmp_path: Path, port_offset: int) -> None:
+    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     port = sitl_ports(0, offset=offset).api_local
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
@@ -196,8 +191,8 @@ async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted
             assert r.ok, r.describe()
 
 
-async def test_a_vehicle_frame_replayed_from_another_address_is_rejected(tmp_path: Path) -> None:
-    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path)
+async def test_a_vehicle_frame_replayed_from_another_address_is_rejected(tmp_path: Path, port_offset: int) -> None:
+    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
         async with gcs:
@@ -218,8 +213,8 @@ async def test_a_vehicle_frame_replayed_from_another_address_is_rejected(tmp_pat
             rogue.transport.close()  # type: ignore[union-attr]
 
 
-async def test_a_gcs_link_frame_replayed_from_another_address_is_rejected(tmp_path: Path) -> None:
-    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path)
+async def test_a_gcs_link_frame_replayed_from_another_address_is_rejected(tmp_path: Path, port_offset: int) -> None:
+    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
         async with gcs:
@@ -236,8 +231,8 @@ async def test_a_gcs_link_frame_replayed_from_another_address_is_rejected(tmp_pa
             rogue.transport.close()  # type: ignore[union-attr]
 
 
-async def test_rogue_frames_and_signing_state_are_visible_per_vehicle(tmp_path: Path) -> None:
-    _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path)
+async def test_rogue_frames_and_signing_state_are_visible_per_vehicle(tmp_path: Path, port_offset: int) -> None:
+    _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
         async with gcs:
@@ -252,8 +247,8 @@ async def test_rogue_frames_and_signing_state_are_visible_per_vehicle(tmp_path: 
             rogue.transport.close()  # type: ignore[union-attr]
 
 
-async def test_a_forged_frame_with_a_future_timestamp_does_not_blind_the_gcs(tmp_path: Path) -> None:
-    _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path)
+async def test_a_forged_frame_with_a_future_timestamp_does_not_blind_the_gcs(tmp_path: Path, port_offset: int) -> None:
+    _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
         async with gcs:
@@ -271,9 +266,9 @@ async def test_a_forged_frame_with_a_future_timestamp_does_not_blind_the_gcs(tmp
             forger.transport.close()  # type: ignore[union-attr]
 
 
-async def test_a_command_replayed_to_the_vehicles_other_link_is_rejected(tmp_path: Path) -> None:
+async def test_a_command_replayed_to_the_vehicles_other_link_is_rejected(tmp_path: Path, port_offset: int) -> None:
     """The GCS's signed command, captured on the vehicle's API link, sent again to its GCS link."""
-    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path)
+    _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     ports = sitl_ports(0, offset=offset)
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)

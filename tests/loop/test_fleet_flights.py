@@ -38,15 +38,17 @@ async def _bring_up(gcs: Gcs, n: int, alt_m: float = 8.0) -> list[int]:
     return sysids
 
 
-def test_sixteen_vehicles_mill_for_sixty_seconds_on_px4_ports(tmp_path: Path) -> None:
+def test_sixteen_vehicles_mill_for_sixty_seconds(tmp_path: Path, port_offset: int) -> None:
     """The issue's flight: 16 vehicles, 60 s of milling, all stay in OFFBOARD, no separation
-    breach, then land and disarm. Runs the full-stack backend itself, on PX4's SITL ports."""
-    from gcs.loop.sitl_backend import run_sitl
+    breach, then land and disarm. Runs the full-stack backend itself (PX4's SITL port table,
+    shifted to this test's port block: other people fly on PX4's own ports on this box)."""
+    from gcs.loop.sitl_backend import SitlOptions, run_sitl
     from scenarios.config import load_scenario
 
     scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "milling.toml",
                              {"vehicles.model": "point", "run.duration_s": 60.0})
-    result = run_sitl(scenario, tmp_path, speed_factor=2.0)  # slack for a busy 2-core box
+    result = run_sitl(scenario, tmp_path, speed_factor=2.0,  # slack for a busy 2-core box
+                      options=SitlOptions(port_offset=port_offset))
     m = result.metrics
     assert m["vehicles_lost"] == 0 and m["offboard_dropouts"] == 0, m
     assert m["min_separation_m"] >= scenario.environment.min_separation_m, m
@@ -66,8 +68,8 @@ def test_sixteen_vehicles_mill_for_sixty_seconds_on_px4_ports(tmp_path: Path) ->
         assert sum(1 for _ in fh) > 500
 
 
-async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard() -> None:
-    offset, k, n = 2200, 4.0, 8
+async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset: int) -> None:
+    offset, k, n = port_offset, 4.0, 8
     # the fault is in flight: bring-up (arm, take off, OFFBOARD) on a clean link, then 20 % loss
     # each way while the swarm flies, then a clean link again for the landing. (Bring-up under
     # loss is a different claim: one vehicle in 8 timed out its take-off ACK after 6 tries once.)
@@ -99,8 +101,8 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard() -> None:
         await worker.stop()
 
 
-async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart() -> None:
-    offset, k, n = 2300, 4.0, 6
+async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port_offset: int) -> None:
+    offset, k, n = port_offset, 4.0, 6
     group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k)
     victim = Worker(n, [n - 1], offset=offset, speed_factor=k)
     await asyncio.gather(group.start(), victim.start())
@@ -130,8 +132,8 @@ async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart() ->
         await asyncio.gather(group.stop(), victim.stop())
 
 
-async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t() -> None:
-    offset, k = 2400, 4.0
+async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(port_offset: int) -> None:
+    offset, k = port_offset, 4.0
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
@@ -154,8 +156,8 @@ async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t() 
             assert c.mode == FlightMode.AUTO_LAND and any("offboard loss" in e for e in c.events)
 
 
-async def test_alignment_of_vehicles_spawned_metres_apart() -> None:
-    offset, k = 2500, 4.0
+async def test_alignment_of_vehicles_spawned_metres_apart(port_offset: int) -> None:
+    offset, k = port_offset, 4.0
     cfg = FleetConfig(count=4, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1",
                       spacing_m=7.0)
     async with VehicleFleet(cfg) as vehicles:
@@ -189,8 +191,8 @@ async def test_alignment_of_vehicles_spawned_metres_apart() -> None:
             assert r.ok, r.describe()
 
 
-async def test_duplicate_sysid_is_shown_and_never_commanded() -> None:
-    offset, k = 2600, 4.0
+async def test_duplicate_sysid_is_shown_and_never_commanded(port_offset: int) -> None:
+    offset, k = port_offset, 4.0
     a = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     b = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset + 1, bind_host="127.0.0.1")
     async with VehicleFleet(a) as va, VehicleFleet(b) as vb:

@@ -16,10 +16,10 @@ from vehicles.fleet import FleetConfig
 KEY = bytes(range(32))
 
 
-async def test_signed_link_commands_a_signed_vehicle_and_unsigned_is_refused(tmp_path: Path) -> None:
+async def test_signed_link_commands_a_signed_vehicle_and_unsigned_is_refused(tmp_path: Path, port_offset: int) -> None:
     key_file = tmp_path / "swarm.key"
     key_file.write_bytes(KEY)
-    offset, k = 2700, 4.0
+    offset, k = port_offset, 4.0
     cfg = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1",
                       signing_key=KEY)
     async with VehicleFleet(cfg) as vehicles:
@@ -51,8 +51,8 @@ def test_key_file_must_hold_32_bytes(tmp_path: Path) -> None:
     assert SigningConfig.from_key_file(hexkey).secret_key == KEY
 
 
-async def test_hold_rtl_and_kill_need_what_they_need() -> None:
-    offset, k = 2800, 4.0
+async def test_hold_rtl_and_kill_need_what_they_need(port_offset: int) -> None:
+    offset, k = port_offset, 4.0
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)

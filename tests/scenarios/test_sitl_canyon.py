@@ -18,11 +18,11 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
 
 
-def test_guided_canyon_over_mavlink(tmp_path: Path) -> None:
+def test_guided_canyon_over_mavlink(tmp_path: Path, port_offset: int) -> None:
     out = tmp_path / "canyon-sitl"
     execute(ROOT / "scenarios" / "canyon.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 45.0}, speed_factor=3.0, quiet=True,
-            sitl_options=SitlOptions(port_offset=14100))
+            sitl_options=SitlOptions(port_offset=port_offset))
     m = json.loads((out / "metrics.json").read_text())
     assert m["backend"] == "sitl" and m["n_agents"] == 16
     assert m["vehicles_lost"] == 0 and m["landed_all"] and m["disarmed_all"], m
@@ -34,7 +34,7 @@ def test_guided_canyon_over_mavlink(tmp_path: Path) -> None:
     assert (out / "trajectories3d.png").stat().st_size > 5_000
 
 
-def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path) -> None:
+def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offset: int) -> None:
     """Pulse times count from the swarm's start, as on the kinematic backend (bring-up takes
     tens of seconds of loop time first), and a +east pulse moves the centroid east."""
     import numpy as np
@@ -43,7 +43,7 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path) -> None:
     execute(ROOT / "scenarios" / "pulse.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 30.0, "operator.times_s": [10.0],
                        "operator.amplitudes_m": [8.0], "operator.widths_s": [8.0]},
-            speed_factor=3.0, quiet=True, sitl_options=SitlOptions(port_offset=14100), plots=False)
+            speed_factor=3.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False)
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     on = np.abs(ts["u_e"]) > 1e-6
     assert on.any()

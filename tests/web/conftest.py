@@ -19,15 +19,13 @@ from gcs.web.server import DEFAULT_DIST
 from web_helpers import Stack
 
 
-
-
 @pytest.fixture(scope="session")
-def stack() -> Iterator[Stack]:
-    """The live stack, shared by every web test (bringing 16 vehicles up once is most of the cost)."""
+def stack(session_port_offset: int) -> Iterator[Stack]:
+    """The live stack, shared by every web test (bringing 16 vehicles up once is most of the cost),
+    on a port block held for the session (tests/conftest.py)."""
     s = Stack()
-    offset = 24000 + (os.getpid() % 97) * 20  # away from PX4's own ports and from tests/vehicles' range
     try:
-        s.call(lambda: s.up(offset), 150.0)
+        s.call(lambda: s.up(session_port_offset), 150.0)
         yield s
     finally:
         s.close()

@@ -34,10 +34,12 @@ from gcs.chaos.wire import (
     CommandSpyFactory,
     DelayEndpointFactory,
     DuplicateEndpointFactory,
+    PositionTapFactory,
     ReorderEndpointFactory,
+    SeededLossEndpointFactory,
 )
 from gcs.frames import GeoPoint
-from gcs.link import EventKind, LinkConfig, LossyEndpointFactory
+from gcs.link import EventKind, LinkConfig
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import Gcs, GcsConfig, LoopConfig, LoopSnapshot
@@ -75,6 +77,7 @@ class Rig:
     fly_s: float = 20.0  # simulated seconds of the fault phase
     offset: int | None = None  # port offset; None: a port block held while the fault runs
     spacing_m: float = 5.0
+    seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
 
 
 @dataclass
@@ -103,15 +106,27 @@ class FaultOutcome:
 
 
 class Recorder:
-    """Tick listener: separation, geofence, membership share (hostile sysids left out)."""
+    """Tick listener: separation, geofence, membership share (hostile sysids left out).
 
-    def __init__(self, env: Environment, ignore: set[int] | None = None) -> None:
+    Separation is read from the GCS's view (the positions that got through, as old as the loss
+    makes them) and, with a ``tap`` (:class:`PositionTapFactory` under the faults), from every
+    report the vehicles sent: each vehicle's latest report carried to the tick at its reported
+    velocity (10 Hz reports: under 0.1 s of dead reckoning), the *true* separation."""
+
+    def __init__(self, env: Environment, ignore: set[int] | None = None, *, tap: PositionTapFactory | None = None,
+                 speed_factor: float = 1.0) -> None:
         self.env = env
         self.ignore = ignore or set()
         self.breaches = 0
         self.min_sep = math.inf
+        self.tap, self.speed_factor = tap, speed_factor
+        self.true_breaches = 0
+        self.true_min_sep = math.inf
         self.outside: set[int] = set()
         self.member_share: list[float] = []
+        self.member_s = 0.0  # simulated seconds of swarm ticks, weighted by the members' share
+        self.swarm_s = 0.0  # simulated seconds of swarm ticks
+        self._last_t: float | None = None
         self.snaps = 0
         self.enabled = True
 
@@ -131,15 +146,46 @@ class Recorder:
             self.min_sep = min(self.min_sep, m)
             if m < self.env.min_separation_m:
                 self.breaches += 1
+        if self.tap is not None:
+            self._true_separation(f, keep & ok)
         if self.env.has_geofence:
             lo, hi = self.env.geofence_min_ned, self.env.geofence_max_ned
             out = ((p < lo) | (p > hi)).any(axis=1)
             ids = f.sysid[keep][ok]
             self.outside.update(int(s) for s in ids[out])
+        # each tick stands for the simulated time since the one before (a late tick for longer)
+        dt = 0.0 if self._last_t is None else max(0.0, snap.t_s - self._last_t)
+        self._last_t = snap.t_s
         if snap.swarm_running:
             in_set = keep & (snap.members | np.isin(f.sysid, snap.left))
             if in_set.any():
-                self.member_share.append(float(snap.members[in_set].mean()))
+                share = float(snap.members[in_set].mean())
+                self.member_share.append(share)
+                self.member_s += share * dt
+                self.swarm_s += dt
+
+    def _true_separation(self, f: object, sel: np.ndarray) -> None:
+        now = time.monotonic()
+        rows = []
+        for k in np.flatnonzero(sel):
+            got = self.tap.latest.get(int(f.sysid[k]))  # type: ignore[union-attr, attr-defined]
+            if got is None:
+                continue
+            t_wall, local, vel = got
+            offset = f.pos_ned[k] - f.pos_local_ned[k]  # type: ignore[attr-defined]
+            rows.append(np.asarray(local) + np.asarray(vel) * (now - t_wall) * self.speed_factor + offset)
+        if len(rows) > 1:
+            p = np.array(rows)
+            d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+            d[np.diag_indices_from(d)] = np.inf
+            m = float(d.min())
+            self.true_min_sep = min(self.true_min_sep, m)
+            if m < self.env.min_separation_m:
+                self.true_breaches += 1
+
+    def member_time_share(self) -> float | None:
+        """The members' share of the swarm's simulated flying time (1: everyone, all along)."""
+        return self.member_s / self.swarm_s if self.swarm_s > 0 else None
 
 
 async def settle(gcs: Gcs, timeout_s: float = 3.0) -> None:
@@ -228,26 +274,40 @@ def _fill(o: FaultOutcome, rec: Recorder, state: dict[str, list[int]]) -> None:
     o.separation_breaches = rec.breaches
     o.min_separation_m = rec.min_sep
     o.geofence_exits = len(rec.outside)
-    o.extra["member_share"] = round(float(np.mean(rec.member_share)), 3) if rec.member_share else None
+    share = rec.member_time_share()
+    o.extra["member_share"] = round(share, 3) if share is not None else None
+    if rec.tap is not None:
+        o.extra["true_sep_breaches"] = rec.true_breaches
+        o.extra["true_min_sep_m"] = round(rec.true_min_sep, 2)
 
 
 # --------------------------------------------------------------------------- wire faults
 async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFactory, attempts: int,
-                      stats: Callable[[], dict[str, object]]) -> None:
+                      stats: Callable[[], dict[str, object]], fault_on: Callable[[bool], None] | None = None,
+                      tap: PositionTapFactory | None = None) -> None:
+    """Fly ``rig`` through a wire fault. With ``fault_on`` the fault is switched on for the fault
+    phase only (bring-up and landing on a clean wire); without it, it is on throughout. ``tap``:
+    a :class:`PositionTapFactory` under the fault, for the true separation."""
     workers = _workers(rig, offset)
     await asyncio.gather(*(w.start() for w in workers))
     try:
         async with _open(rig, offset, factory, attempts=attempts) as gcs:
-            rec = Recorder(chaos_environment())
-            gcs.loop.tick_listeners.append(rec)
+            rec = Recorder(chaos_environment(), tap=tap, speed_factor=rig.speed_factor)
             sysids = await bring_up(gcs, None, rig.n)
+            gcs.loop.tick_listeners.append(rec)
             since = gcs.link.events_total
+            if fault_on is not None:
+                fault_on(True)
             t0 = gcs.clock.now()
             await gcs.clock.sleep(rig.fly_s)
             o.flown_s = gcs.clock.now() - t0
+            rec.enabled = False
+            loss = gcs.fleet().packet_loss  # the link's recent window: the fault phase's loss
+            o.extra["measured_loss"] = round(float(np.nanmean(loss)), 3) if len(loss) else None
+            if fault_on is not None:
+                fault_on(False)
             await settle(gcs)
             state = classify(gcs)
-            rec.enabled = False
             _fill(o, rec, state)
             events = gcs.events(since)[0]
             o.extra["offboard_lost"] = sum(1 for e in events if e.kind == EventKind.OFFBOARD_LOST)
@@ -257,8 +317,6 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
                 o.extra["statustext"] = texts[:4]
             o.extra["late_ticks"] = gcs.loop.late_ticks
             o.extra["offboard_timer_late"] = gcs.link.offboard_late
-            loss = gcs.fleet().packet_loss
-            o.extra["measured_loss"] = round(float(np.nanmean(loss)), 3) if len(loss) else None
             o.extra.update(stats())
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and o.separation_breaches == 0 and o.geofence_exits == 0
@@ -268,23 +326,30 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
 
 
 def _loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
+    """``p`` loss each way while the swarm flies (seeded per vehicle and direction: the k-th
+    datagram to or from a vehicle has the same fate in every run); bring-up and landing on a
+    clean wire, so a command that 10 tries did not get through is not what fails the fault."""
     async def run(o: FaultOutcome, rig: Rig, offset: int) -> None:
-        lossy = LossyEndpointFactory(loss_rx=p, loss_tx=p, seed=11)
+        tap = PositionTapFactory(time.monotonic)
+        lossy = SeededLossEndpointFactory(0.0, 0.0, seed=rig.seed, inner=tap)
+
+        def fault_on(on: bool) -> None:
+            lossy.loss_rx = lossy.loss_tx = p if on else 0.0
         await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
-                          lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx})
+                          lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on, tap)
     return run
 
 
 async def _delay(o: FaultOutcome, rig: Rig, offset: int) -> None:
     # 100 ms +- 50 ms each way (simulated), i.e. a 200 ms mean round trip
     k = rig.speed_factor
-    f = DelayEndpointFactory(0.10 / k, 0.05 / k, seed=5)
+    f = DelayEndpointFactory(0.10 / k, 0.05 / k, seed=rig.seed + 5)
     await _wire_fault(o, rig, offset, f, 6, lambda: {"delay_ms": 100, "jitter_ms": 50, "delayed": f.delayed})
 
 
 async def _dup_reorder(o: FaultOutcome, rig: Rig, offset: int) -> None:
-    dup = DuplicateEndpointFactory(0.2, seed=3)
-    f = ReorderEndpointFactory(0.2, max_hold_s=0.05 / rig.speed_factor, seed=4, inner=dup)
+    dup = DuplicateEndpointFactory(0.2, seed=rig.seed + 3)
+    f = ReorderEndpointFactory(0.2, max_hold_s=0.05 / rig.speed_factor, seed=rig.seed + 4, inner=dup)
     await _wire_fault(o, rig, offset, f, 6, lambda: {"duplicated": dup.duplicated, "reordered": f.reordered})
 
 

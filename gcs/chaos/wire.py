@@ -1,6 +1,6 @@
 """Faults on the wire, as wrappers around the link's endpoint factory (composition, no ``if``s in
 the link): delay with jitter, duplicated datagrams, reordered datagrams, and a spy that records
-which commands went out. Each wraps another ``EndpointFactory`` (default: the real UDP one), so
+which commands went out, and seeded loss that does not depend on how datagrams interleave. Each wraps another ``EndpointFactory`` (default: the real UDP one), so
 they stack with each other and with ``gcs.link.transport.LossyEndpointFactory``.
 
 Delays are in wall-clock seconds (the sockets know nothing of the simulation's speed factor):
@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import random
 import struct
+import zlib
 
 from gcs.link.codec import frame_header, split_frames
 from gcs.link.transport import (
@@ -23,7 +24,8 @@ from gcs.link.transport import (
     open_udp_endpoint,
 )
 
-__all__ = ["CommandSpyFactory", "DelayEndpointFactory", "DuplicateEndpointFactory", "ReorderEndpointFactory"]
+__all__ = ["CommandSpyFactory", "DelayEndpointFactory", "DuplicateEndpointFactory", "ReorderEndpointFactory",
+           "PositionTapFactory", "SeededLossEndpointFactory"]
 
 _MSGID_COMMAND_LONG = 76
 
@@ -183,3 +185,78 @@ class CommandSpyFactory(_Factory):
 
     def sent(self, command: int) -> int:
         return sum(1 for _, c in self.commands if c == int(command))
+
+
+class SeededLossEndpointFactory(_Factory):
+    """Drops each datagram with probability ``loss_rx`` (in) or ``loss_tx`` (out), like
+    ``gcs.link.transport.LossyEndpointFactory``, but with one random stream per direction and
+    peer, the peer named by its port relative to the endpoint's (14580+i against 14540 on the API
+    link: ``40 + i`` whatever the port offset). The k-th datagram between the GCS and vehicle i
+    therefore has the same fate in every run with the same ``seed``, however the datagrams of
+    different vehicles interleave in time and whichever port block the run got. The rates are
+    read per datagram, so they may be changed at any time (0 during bring-up, say)."""
+
+    def __init__(self, loss_rx: float, loss_tx: float, *, seed: int = 0,
+                 inner: EndpointFactory = open_udp_endpoint) -> None:
+        super().__init__(inner)
+        self.loss_rx, self.loss_tx, self.seed = loss_rx, loss_tx, seed
+        self._streams: dict[tuple[str, int], random.Random] = {}
+        self.dropped_rx = 0
+        self.dropped_tx = 0
+        self.passed = 0
+
+    def _lost(self, way: str, local_port: int, addr: Address, p: float) -> bool:
+        key = (way, int(addr[1]) - local_port)  # 40+i on the API link, 4020+i on the GCS link
+        rng = self._streams.get(key)
+        if rng is None:
+            rng = self._streams[key] = random.Random(zlib.crc32(repr((self.seed, *key)).encode()))
+        return rng.random() < p  # drawn even at p = 0: a stream's k-th draw is its k-th datagram
+
+    async def __call__(self, host: str, port: int, role: PortRole, handler: DatagramHandler) -> Endpoint:
+        outer: list[_Wrapped] = []
+
+        def on_rx(data: bytes, addr: Address, _ep: Endpoint) -> None:
+            if self._lost("rx", outer[0].port, addr, self.loss_rx):
+                self.dropped_rx += 1
+                return
+            self.passed += 1
+            handler(data, addr, outer[0])
+
+        def on_tx(data: bytes, addr: Address) -> None:
+            if self._lost("tx", outer[0].port, addr, self.loss_tx):
+                self.dropped_tx += 1
+                return
+            self.passed += 1
+            outer[0].raw_send(data, addr)
+
+        inner = await self._inner(host, port, role, on_rx)
+        wrapped = _Wrapped(inner)
+        wrapped.sendto = on_tx  # type: ignore[method-assign]
+        outer.append(wrapped)
+        self.endpoints.append(wrapped)
+        return wrapped
+
+
+_MSGID_LOCAL_POSITION_NED = 32
+
+
+class PositionTapFactory(_Factory):
+    """Records every LOCAL_POSITION_NED that reaches the socket, before any fault wrapped
+    around this factory drops it: per sysid, the latest (arrival time, local position,
+    velocity). The chaos runner measures the pairs' *true* separation from it (what the
+    vehicles reported, every report), beside the GCS's own view (what got through).
+    ``now`` gives the arrival time (the GCS's clock)."""
+
+    def __init__(self, now, inner: EndpointFactory = open_udp_endpoint) -> None:
+        super().__init__(inner)
+        self._now = now
+        self.latest: dict[int, tuple[float, tuple[float, float, float], tuple[float, float, float]]] = {}
+
+    def rx(self, data: bytes, addr: Address, deliver) -> None:
+        for frame in split_frames(data):
+            hdr = frame_header(frame)
+            if hdr is not None and hdr[3] == _MSGID_LOCAL_POSITION_NED and frame[0] == 0xFD:
+                payload = frame[10:10 + frame[1]] + bytes(28)  # MAVLink 2 trims trailing zeros
+                _t_ms, x, y, z, vx, vy, vz = struct.unpack_from("<I6f", payload, 0)
+                self.latest[hdr[1]] = (self._now(), (x, y, z), (vx, vy, vz))
+        deliver(data, addr)

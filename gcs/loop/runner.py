@@ -20,6 +20,7 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.loop.report_age import ReportAges
 from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
@@ -81,6 +82,7 @@ class SwarmLoop:
         self._swarm_set: set[int] = set()
         self._members_prev: set[int] = set()
         self._heading: dict[int, np.ndarray] = {}
+        self._report_ages = ReportAges()  # dead reckoning under loss (gcs/loop/report_age.py)
         self._yaw: dict[int, float] = {}
         self._tick = 0
         self._running = False
@@ -193,6 +195,7 @@ class SwarmLoop:
         eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
         members = in_set & eligible
         present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
+        report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
         member_ids = {int(s) for s, m in zip(sysids, members, strict=True) if m}
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
         joining = [k for k, s in enumerate(sysids) if int(s) not in self._heading]
@@ -221,7 +224,8 @@ class SwarmLoop:
         if members.any():
             out = compute_tick(TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair,
                                          self.tuning, self.params, self.environment, self.config.safety, t_s,
-                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s),
+                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s,
+                                         report_age_s=report_age, loss=fleet.packet_loss),
                                self.rng)
             for k in np.flatnonzero(members):
                 s = int(sysids[k])

@@ -4,7 +4,8 @@
     u        = influence_field(pos, vel, pair, tuning)               (gcs.influence)
     heading' = swarm.step(SwarmState(pos, heading, members), ...)     (gcs.swarm, Couzin + u)
     v_cmd    = speed * heading'
-    v_sp     = apply_safety(pos, v_cmd, ...)                          (gcs.safety)
+    v_sp     = apply_safety(pos, v_cmd, ...)                          (gcs.safety; reports
+               dead-reckoned by their age, separation widened by the measured loss)
     yaw_sp   = atan2(v_sp east, v_sp north), turned from the last yaw by at most
                ``yaw_rate_max_rad_s * dt`` (kept when v_sp is nearly vertical: a heading that is
                mostly up or down has a meaningless, jumpy horizontal direction)
@@ -42,6 +43,8 @@ class TickInput:
     t_s: float
     dt_s: float = 0.1  # time since the last tick (for the yaw-rate limit)
     yaw_rate_max_rad_s: float = 1.5708  # 90 deg/s
+    report_age_s: np.ndarray | None = None  # (N,) age of each position report (safety dead-reckons it)
+    loss: np.ndarray | None = None  # (N,) measured link loss (safety widens the separation with it)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -93,7 +96,7 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
         new_heading, desired, steered = heading, np.zeros((n, 3)), np.zeros((n, 3))
     vel_cmd = np.where(members[:, None], new_heading * inp.params.speed_m_s, 0.0)
     safe = apply_safety(pos, vel_cmd, inp.environment, inp.safety, commanded=members, present=inp.present,
-                        vel_meas_ned=vel)
+                        vel_meas_ned=vel, report_age_s=inp.report_age_s, loss=inp.loss)
     vel_sp = np.where(members[:, None], safe.vel_ned, 0.0)
     horiz = np.hypot(vel_sp[:, 0], vel_sp[:, 1])
     yaw_prev = np.nan_to_num(np.asarray(inp.yaw_rad, dtype=float))

@@ -7,10 +7,12 @@ from gcs.safety.filters import (
     SafetyResult,
     apply_safety,
     clamp_speed,
+    dead_reckon,
     fence_clamp,
+    loss_margin,
     separation_filter,
     wall_bounds,
 )
 
-__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "fence_clamp", "separation_filter",
-           "wall_bounds"]
+__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "dead_reckon", "fence_clamp", "loss_margin",
+           "separation_filter", "wall_bounds"]

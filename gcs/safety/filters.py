@@ -10,6 +10,11 @@ modify their inputs. The laws, in one line each (docs/loop.md has the derivation
 * **separation**, per pair closer than ``guard``: the closing speed along the line between them
   is limited to ``(d - min_sep) / horizon`` (negative, i.e. an opening speed, once inside
   ``min_sep``); each vehicle takes half the excess, or all of it when the other is not commanded.
+* **prediction under loss** (F8): a report ``age`` seconds old is dead-reckoned to now,
+  ``pos + vel * min(age, max_age)``, before any law looks at it; and a vehicle whose link loses
+  a fraction ``loss`` of its datagrams gets a separation margin ``|vel| * loss_time * loss/(1-loss)``
+  (how far it flies in the time the expected run of lost reports and setpoints adds), so a pair
+  aims for ``min_sep + buffer + margin_i + margin_j``. Age 0 and loss 0 give the law above.
 * **walls** (the canyon): the same soft clamp, with per-vehicle bounds. A vehicle outside the
   gap's east range (less ``wall_margin_m``) has the wall's near face (less the margin) as a north
   or south bound; a vehicle in the slot has the gap's sides (less the margin) as east bounds.
@@ -27,8 +32,8 @@ import numpy as np
 
 from gcs.types import Environment
 
-__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "fence_clamp", "separation_filter",
-           "wall_bounds"]
+__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "dead_reckon", "fence_clamp", "loss_margin",
+           "separation_filter", "wall_bounds"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +44,9 @@ class SafetyConfig:
     separation_buffer_m: float = 0.25  # aim this far beyond min_separation (vehicles lag their setpoints)
     separation_guard_m: float = 4.0  # pairs further apart than this are not looked at
     lag_s: float = 0.5  # with measured velocities: positions are predicted this far ahead
+    max_report_age_s: float = 1.0  # dead reckoning extrapolates a report at most this far
+    loss_time_s: float = 0.3  # what one lost report or setpoint costs (report period + reaction), s
+    max_loss: float = 0.75  # measured loss is clipped to this before it widens the margin
     max_speed_h_m_s: float = 8.0
     max_speed_v_m_s: float = 3.0
     wall_margin_m: float = 0.75  # keep this far from a wall's faces and the gap's sides
@@ -51,6 +59,12 @@ class SafetyConfig:
             raise ValueError(f"SafetyConfig.separation_buffer_m must be >= 0, got {self.separation_buffer_m!r}")
         if not (math.isfinite(self.wall_margin_m) and self.wall_margin_m >= 0):
             raise ValueError(f"SafetyConfig.wall_margin_m must be >= 0, got {self.wall_margin_m!r}")
+        for name in ("max_report_age_s", "loss_time_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"SafetyConfig.{name} must be a finite number >= 0, got {value!r}")
+        if not (isinstance(self.max_loss, (int, float)) and 0 <= self.max_loss < 1):
+            raise ValueError(f"SafetyConfig.max_loss must be in [0, 1), got {self.max_loss!r}")
         for name in ("fence_horizon_s", "restore_speed_m_s", "separation_horizon_s", "separation_guard_m",
                      "max_speed_h_m_s", "max_speed_v_m_s"):
             value = getattr(self, name)
@@ -133,11 +147,13 @@ def fence_clamp(pos_ned: np.ndarray, vel_ned: np.ndarray, lo: np.ndarray, hi: np
 
 def separation_filter(pos_ned: np.ndarray, vel_ned: np.ndarray, min_sep_m: float, *,
                       commanded: np.ndarray | None = None, present: np.ndarray | None = None,
-                      horizon_s: float = 1.0, guard_m: float = 4.0, iterations: int = 3
-                      ) -> tuple[np.ndarray, np.ndarray, float]:
+                      horizon_s: float = 1.0, guard_m: float = 4.0, iterations: int = 3,
+                      margin_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """Limit closing speeds between pairs. ``present``: vehicles whose position is known (they
     are avoided); ``commanded``: vehicles whose setpoint may change (others are treated as moving
-    at ``vel_ned`` regardless). Returns (vel, limited, min pair distance)."""
+    at ``vel_ned`` regardless); ``margin_m`` (N,): extra distance each vehicle adds to the
+    separation of its pairs (pair i, j aims for ``min_sep_m + margin_i + margin_j``). Returns
+    (vel, limited, min pair distance)."""
     p = np.asarray(pos_ned, dtype=float)
     v = np.array(vel_ned, dtype=float)
     n = len(p)
@@ -154,7 +170,9 @@ def separation_filter(pos_ned: np.ndarray, vel_ned: np.ndarray, min_sep_m: float
     np.fill_diagonal(pair_ok, False)
     d2 = np.where(pair_ok, d2, np.inf)
     min_pair = float(np.sqrt(d2.min()))
-    ii, jj = np.nonzero(np.triu(d2 < guard_m * guard_m, 1))
+    margin = np.zeros(n) if margin_m is None else np.nan_to_num(np.maximum(np.asarray(margin_m, dtype=float), 0.0))
+    reach = guard_m + 2.0 * float(margin.max(initial=0.0))
+    ii, jj = np.nonzero(np.triu(d2 < reach * reach, 1))
     if not len(ii):
         return v, limited, min_pair
     diff_ij = p[jj] - p[ii]
@@ -166,7 +184,7 @@ def separation_filter(pos_ned: np.ndarray, vel_ned: np.ndarray, min_sep_m: float
     if coincident.any():  # split coincident pairs along a fixed, index-dependent direction
         ang = (ii[coincident] * 2.399963 + jj[coincident]) % (2 * math.pi)
         e[coincident] = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
-    allowed = (d - min_sep_m) / horizon_s  # max closing speed (negative: must open)
+    allowed = (d - min_sep_m - margin[ii] - margin[jj]) / horizon_s  # max closing speed (negative: must open)
     ci = commanded[ii]
     cj = commanded[jj]
     share_i = np.where(ci & cj, 0.5, np.where(ci, 1.0, 0.0))
@@ -197,17 +215,43 @@ def clamp_speed(vel_ned: np.ndarray, max_h_m_s: float, max_v_m_s: float) -> tupl
     return v, over | over_v
 
 
+def dead_reckon(pos_ned: np.ndarray, vel_ned: np.ndarray | None, age_s: np.ndarray | None,
+                max_age_s: float) -> np.ndarray:
+    """Positions reported ``age_s`` (N,) ago, carried to now at their velocities:
+    ``pos + vel * clip(age, 0, max_age_s)`` (unknown velocity or age: the report as it is)."""
+    p = np.asarray(pos_ned, dtype=float)
+    if vel_ned is None or age_s is None:
+        return p
+    age = np.clip(np.nan_to_num(np.asarray(age_s, dtype=float), nan=0.0, posinf=max_age_s), 0.0, max_age_s)
+    return p + np.nan_to_num(np.asarray(vel_ned, dtype=float)) * age[:, None]
+
+
+def loss_margin(vel_ned: np.ndarray | None, loss: np.ndarray | None, config: SafetyConfig) -> np.ndarray | None:
+    """Per-vehicle separation margin (N,) for a link losing ``loss`` of its datagrams: the
+    distance flown at ``|vel|`` during the expected extra delay ``loss_time * loss / (1 - loss)``
+    (a geometric run of lost reports or setpoints). None without loss figures."""
+    if vel_ned is None or loss is None:
+        return None
+    q = np.clip(np.nan_to_num(np.asarray(loss, dtype=float), nan=0.0), 0.0, config.max_loss)
+    speed = np.linalg.norm(np.nan_to_num(np.asarray(vel_ned, dtype=float)), axis=1)
+    return speed * config.loss_time_s * q / (1.0 - q)
+
+
 def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, config: SafetyConfig = SafetyConfig(),
                  *, commanded: np.ndarray | None = None, present: np.ndarray | None = None,
-                 vel_meas_ned: np.ndarray | None = None) -> SafetyResult:
+                 vel_meas_ned: np.ndarray | None = None, report_age_s: np.ndarray | None = None,
+                 loss: np.ndarray | None = None) -> SafetyResult:
     """The whole layer: fence, separation, the fence again (so that separation never pushes a
     vehicle through a bound), then the speed clip (which only shrinks magnitudes, keeping signs,
-    so it cannot undo a fence limit)."""
-    p = np.asarray(pos_ned, dtype=float)
+    so it cannot undo a fence limit). With ``report_age_s`` (N,) the reported positions are first
+    dead-reckoned to now at ``vel_meas_ned``; with ``loss`` (N,) the separation of each vehicle's
+    pairs is widened by its :func:`loss_margin`."""
+    p_rep = np.asarray(pos_ned, dtype=float)
     v = np.asarray(vel_ned, dtype=float)
-    n = len(p)
-    if p.shape != (n, 3) or v.shape != (n, 3):
-        raise ValueError(f"apply_safety needs (N,3) positions and velocities, got {p.shape} and {v.shape}")
+    n = len(p_rep)
+    if p_rep.shape != (n, 3) or v.shape != (n, 3):
+        raise ValueError(f"apply_safety needs (N,3) positions and velocities, got {p_rep.shape} and {v.shape}")
+    p = dead_reckon(p_rep, vel_meas_ned, report_age_s, config.max_report_age_s)
     commanded_m = np.ones(n, dtype=bool) if commanded is None else np.asarray(commanded, dtype=bool)
     lo_env, hi_env = bounds_from_environment(env)
     if env.walls:
@@ -222,7 +266,8 @@ def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, con
     p_sep = p if vel_meas_ned is None else p + np.nan_to_num(np.asarray(vel_meas_ned, dtype=float)) * config.lag_s
     v2, sep, min_pair = separation_filter(p_sep, v1, target_sep, commanded=commanded_m, present=present,
                                           horizon_s=config.separation_horizon_s, guard_m=guard,
-                                          iterations=config.iterations)
+                                          iterations=config.iterations,
+                                          margin_m=loss_margin(vel_meas_ned, loss, config))
     v3, fence2, _ = fence_clamp(p, v2, lo, hi, config.fence_horizon_s, config.restore_speed_m_s)
     v4, spd = clamp_speed(v3, config.max_speed_h_m_s, config.max_speed_v_m_s)
     # vehicles we do not command keep their input untouched

@@ -30,13 +30,18 @@ def _check_common(o, n: int) -> None:
 
 
 async def test_thirty_percent_packet_loss_both_ways() -> None:
-    o = await run_fault("loss_30", Rig(n=6, fly_s=15.0))
+    """30 % loss each way while the swarm flies (seeded per vehicle and direction, so the k-th
+    datagram to or from each vehicle has the same fate in every run; bring-up and landing on a
+    clean wire). Members are counted over simulated time."""
+    o = await run_fault("loss_30", Rig(n=6, fly_s=15.0, seed=11))
     _check_common(o, 6)
     # a vehicle may drop out of OFFBOARD into hold (safe, counted above) when a starved GCS process and
     # 30 % loss together leave a 1 s gap in its setpoints; on a busy 2-core box that happens
     assert o.extra["member_share"] > 0.8, _why(o)
     assert 0.2 < o.extra["measured_loss"] < 0.4, _why(o)  # the fraction lost on the way in
     assert o.extra["dropped"] > 1000 and o.extra["landed"] == 6, _why(o)
+    # every report the vehicles sent (before the loss): the pairs' true separation held (F8)
+    assert o.extra["true_min_sep_m"] > 0.2, _why(o)
 
 
 async def test_gcs_killed_then_restarted_reattaches_without_arming_or_taking_off() -> None:

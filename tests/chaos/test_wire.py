@@ -13,6 +13,7 @@ from gcs.chaos.wire import (
     DelayEndpointFactory,
     DuplicateEndpointFactory,
     ReorderEndpointFactory,
+    SeededLossEndpointFactory,
 )
 from gcs.link.transport import PortRole
 
@@ -95,3 +96,45 @@ async def test_spy_decodes_command_long_ids_and_targets() -> None:
     assert spy.sent(400) == 1 and spy.sent(22) == 0
     ep.close()
     tr.close()
+
+
+async def test_seeded_loss_gives_each_peer_the_same_fate_however_datagrams_interleave(port_offset: int) -> None:
+    """Two peers' datagrams interleaved two different ways: the k-th datagram of each peer is lost
+    in both runs or in neither, the loss rate is the one asked for, and p = 0 loses nothing."""
+    async def run(order: list[int], p: float, shift: int) -> dict[int, list[int]]:
+        f = SeededLossEndpointFactory(p, p, seed=7)
+        loop = asyncio.get_running_loop()
+        sinks, peers = [], []
+        for i in range(2):  # two vehicles' API ports (14580+i) and the GCS's (14540), offset
+            sink = _Sink()
+            tr, _ = await loop.create_datagram_endpoint(lambda s=sink: s, local_addr=("127.0.0.1",
+                                                                                   14580 + i + port_offset + shift))
+            tr.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+            sinks.append(sink)
+            peers.append(tr)
+        ep = await f("127.0.0.1", 14540 + port_offset + shift, PortRole.API, lambda d, a, e: None)
+        count = [0, 0]
+        for who in order:
+            ep.sendto(count[who].to_bytes(2, "big"), peers[who].get_extra_info("sockname"))
+            count[who] += 1
+            if sum(count) % 50 == 0:
+                await asyncio.sleep(0)
+        assert f.dropped_tx + f.passed == len(order)
+        async with asyncio.timeout(5.0):  # every datagram that passed arrives (loopback loses none)
+            while sum(len(k.got) for k in sinks) < f.passed:
+                await asyncio.sleep(0.01)
+        got = {who: sorted(int.from_bytes(b, "big") for b in sinks[who].got) for who in (0, 1)}
+        ep.close()
+        for tr in peers:
+            tr.close()
+        return got
+
+    interleaved = [0, 1] * 300
+    grouped = [0] * 300 + [1] * 300
+    # (the second run shifted by 3 ports: the fates follow relative ports, not the offset)
+    a, b = await run(interleaved, 0.3, 0), await run(grouped, 0.3, 3)
+    assert a == b
+    for who in (0, 1):
+        assert 0.2 < 1 - len(a[who]) / 300 < 0.4
+    clean = await run(interleaved, 0.0, 6)
+    assert clean == {0: list(range(300)), 1: list(range(300))}

@@ -42,11 +42,14 @@ async def test_the_loop_survives_a_source_that_raises() -> None:
             assert link.start_stream(s)
         loop.add_to_swarm([1, 2])
         ticks0 = loop._tick
-        await asyncio.sleep(0.5)  # ten ticks' worth at 20 Hz
+        # the loop must tick on through the failures: wait (bounded; generous for a loaded box,
+        # 0.15 s of work at 20 Hz) for three more ticks, or for the loop task to end
+        async with asyncio.timeout(30.0):
+            while not task.done() and not (loop._tick >= ticks0 + 3 and loop.source.calls >= 3):
+                await asyncio.sleep(0.01)
         assert not task.done(), task.exception() if task.done() else None
         snap = loop.snapshot()
         assert snap is not None and snap.members.all(), snap
-        assert loop._tick >= ticks0 + 3 and loop.source.calls >= 3
     finally:
         loop.stop()
         task.cancel()

@@ -5,8 +5,10 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test lint bench clean
 
+# [dev] pulls in every extra ([vr], [cluster], [plots]) plus the test tools, so both commands
+# below have all they need; `pip install .` alone gives the base package (README, "Install").
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -14,8 +16,9 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 # --- the 3-D view's bundle (swarmgcs view; web/, docs/web.md): npm ci && npm run build -------
-# rebuilt when web/'s sources change; without npm the script says so and the server still runs
-WEB_STAMP := web/dist/.stamp
+# built into gcs/web/static (package data of gcs.web), rebuilt when web/'s sources change;
+# without npm the script says so and the server still runs
+WEB_STAMP := gcs/web/static/.stamp
 $(WEB_STAMP): web/package.json web/package-lock.json web/build.mjs $(wildcard web/src/*)
 	@bash scripts/build-web.sh
 # ----------------------------------------------------------------------------------------------
@@ -24,10 +27,14 @@ demo: $(STAMP) $(WEB_STAMP)
 	$(BIN)/swarmgcs demo
 
 test: $(STAMP) $(WEB_STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 bench: $(STAMP)
 	$(BIN)/swarmgcs bench all
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info web/dist web/node_modules
+	rm -rf $(VENV) runs build dist *.egg-info gcs/web/static gcs/web/static.part web/node_modules

@@ -3,7 +3,7 @@
 Starts the operator console on 16 simulated F450s in the paper's canyon (the wall with one
 gap), with the keyboard as the operator, and takes off and starts the swarm by itself:
 
-    swarmgcs console --embedded 16 --scenario scenarios/canyon.toml --operator keyboard --autostart
+    swarmgcs console --embedded 16 --scenario canyon --operator keyboard --autostart
 
 With no terminal (CI, a pipe) it runs the same console headless for ``--headless`` seconds
 (default 30) and quits, landing the fleet; ``--count``/``--model`` make that cheaper in tests.
@@ -15,7 +15,6 @@ import argparse
 import sys
 from pathlib import Path
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 NO_TERMINAL_SECONDS = 75.0  # long enough for 16 F450s to take off and fly as a swarm
 
 
@@ -31,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def console_argv(args: argparse.Namespace, *, tty: bool) -> list[str]:
-    argv = ["--embedded", str(args.count), "--model", args.model, "--scenario", str(SCENARIO_DIR / "canyon.toml"),
+    argv = ["--embedded", str(args.count), "--model", args.model, "--scenario", "canyon",
             "--operator", "keyboard", "--autostart", "--takeoff-alt", "15", "--speed-factor", repr(args.speed_factor),
             "--port-offset", str(args.port_offset)]
     headless = args.headless if args.headless is not None else (None if tty else NO_TERMINAL_SECONDS)

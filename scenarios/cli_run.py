@@ -3,18 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from gcs.extras import missing_extra
+from gcs.logs import run_log
 from scenarios.config import SCHEMA, ScenarioError, load_scenario, parse_overrides
 
 __all__ = ["add_arguments", "run", "execute"]
 
+log = logging.getLogger(__name__)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", help="scenario TOML file (see docs/scenarios.md)")
+    parser.add_argument("scenario", nargs="?", help="scenario TOML file, or a shipped scenario's name (canyon, milling, ...; docs/scenarios.md)")
     parser.add_argument("--backend", choices=("kinematic", "sitl"), default="kinematic",
                         help="kinematic: the model alone (fast); sitl: simulated vehicles over MAVLink")
     parser.add_argument("--out", type=Path, help="run directory to write (default runs/<scenario>-<backend>)")
@@ -46,7 +51,9 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
     scenario = load_scenario(scenario_path, overrides)
     progress = Progress(f"{scenario.name} ({backend})", scenario.duration_s, enabled=not quiet)
     wall_start = time.monotonic()
-    with staged_run_dir(out_dir) as stage:
+    with staged_run_dir(out_dir) as stage, run_log(stage):  # DIR/swarmgcs.log, beside tlogs/
+        log.info("run %s: backend %s, %d agents, %.1f s simulated, out %s", scenario.name, backend,
+                 scenario.n_agents, scenario.duration_s, out_dir)
         if backend == "kinematic":
             from scenarios.kinematic import run_kinematic
 
@@ -82,10 +89,13 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
         if plots:
             try:
                 from scenarios.plots import plot_run
-            except ImportError:
+            except ImportError as exc:  # matplotlib missing: keep the run, say so once
                 plot_run = None
+                print(f"run: plots skipped: {missing_extra(exc) or exc} (swarmgcs plot {out_dir} draws them later)",
+                      file=sys.stderr)
             if plot_run is not None:
                 plot_run(stage)
+        log.info("run %s: done in %.1f s wall", scenario.name, time.monotonic() - wall_start)
     return metrics
 
 
@@ -94,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         _print_keys()
         return 0
     if not args.scenario:
-        print("swarmgcs run: a scenario file is required (e.g. scenarios/canyon.toml)", file=sys.stderr)
+        print("swarmgcs run: a scenario file or name is required (e.g. canyon or scenarios/canyon.toml)", file=sys.stderr)
         return 2
     try:
         overrides = parse_overrides(args.overrides)

@@ -397,6 +397,11 @@ def _read_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
 
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Read and validate a scenario file; raises ``ScenarioError`` with one line on bad input."""
-    p = Path(path)
+    from scenarios.catalog import resolve_scenario
+
+    try:
+        p = resolve_scenario(path)  # a path, or the name of a shipped scenario ("canyon")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     table = _read_table(p)
     return scenario_from_mapping(table, source=str(p), name=p.stem, overrides=overrides)

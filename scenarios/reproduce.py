@@ -21,7 +21,10 @@ from typing import Any
 
 import numpy as np
 
-SCENARIOS = Path(__file__).resolve().parent
+from gcs.extras import require
+from gcs.resources import data_path
+
+SCENARIOS = data_path("scenarios")  # the shipped scenario files (package data)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,6 +78,7 @@ def _yaw_spread(run_dir: Path) -> tuple[float, float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    require("matplotlib")  # the figures are the point: say so before an hour of runs
     try:
         return _reproduce(args)
     except RuntimeError as exc:

@@ -35,6 +35,7 @@ import itertools
 import json
 import math
 import os
+import sys
 import tomllib
 import traceback
 from collections.abc import Callable, Iterable, Mapping
@@ -44,6 +45,9 @@ from typing import Any
 
 import numpy as np
 
+from gcs.extras import missing_extra
+from gcs.logs import setup_from_env
+from scenarios.catalog import shipped_names, shipped_path
 from scenarios.config import ScenarioError, load_scenario, read_text_file
 
 __all__ = ["SweepPlan", "SweepError", "load_sweep", "run_point", "run_sweep", "write_results"]
@@ -93,6 +97,8 @@ def load_sweep(path: str | Path) -> SweepPlan:
     if not isinstance(table.get("scenario"), str) or not table["scenario"].strip() or "\0" in table["scenario"]:
         raise _fail(source, "scenario", "required: the scenario file to sweep (relative to the sweep file)")
     scenario = (source.parent / table["scenario"]).resolve()
+    if not scenario.exists() and table["scenario"] in shipped_names():  # scenario = "canyon": the shipped one
+        scenario = shipped_path(table["scenario"])
     mode = table.get("mode", "grid")
     if mode not in ("grid", "random"):
         raise _fail(source, "mode", f"expected 'grid' or 'random', got {mode!r}")
@@ -182,7 +188,7 @@ def _submitter(scheduler: str, workers: int | None) -> tuple[Callable[..., Any],
     if scheduler == "local":
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        pool = ProcessPoolExecutor(max_workers=workers or max(1, (os.cpu_count() or 2)))
+        pool = ProcessPoolExecutor(max_workers=workers or max(1, (os.cpu_count() or 2)), initializer=setup_from_env)
         return pool.submit, as_completed, lambda: pool.shutdown(wait=True, cancel_futures=True)
     from dask.distributed import Client, as_completed as dask_completed
 
@@ -244,7 +250,12 @@ def write_results(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path)
             writer.writerow([r["id"], r["status"], r["error"], *(_scalar(r["params"].get(k, "")) for k in param_keys),
                              *(_scalar(r["metrics"].get(k, "")) for k in metric_keys)])
     os.replace(tmp, out_dir / "results.csv")
-    _summary_plot(plan, records, out_dir)
+    try:
+        _summary_plot(plan, records, out_dir)
+    except ImportError as exc:  # matplotlib missing: results.csv stands, the figure does not
+        if missing_extra(exc) is None:
+            raise
+        print(f"sweep: summary.png skipped: {missing_extra(exc)}", file=sys.stderr)
 
 
 def _summary_plot(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path) -> None:

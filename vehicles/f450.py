@@ -18,13 +18,14 @@ import os
 import shutil
 import sys
 import tempfile
+from importlib.resources import files
 from pathlib import Path
 
 import numpy as np
 
 from vehicles.backend import Backend, MotorState
 
-HERE = Path(__file__).resolve().parent / "jsbsim"
+OUR_XML = files("vehicles").joinpath("jsbsim")  # package data: our airframe and FCS files
 FT = 0.3048
 MODEL = "F450_swarmgcs"
 BUNDLED_FILES = ("Metrics.xml", "Mass.xml", "Gear.xml", "Propulsion.xml", "Effectors.xml", "Aero.xml")
@@ -49,7 +50,7 @@ def _jsbsim_root() -> Path:
     for name in BUNDLED_FILES:
         os.symlink(bundled / "aircraft" / "F450" / name, ac / name)
     for name in (f"{MODEL}.xml", "swarmgcs_fcs.xml"):
-        os.symlink(HERE / name, ac / name)
+        (ac / name).write_bytes(OUR_XML.joinpath(name).read_bytes())
     os.symlink(bundled / "engine", root / "engine")
     os.symlink(bundled / "systems", root / "systems")
     _ROOT = root

@@ -181,7 +181,7 @@ def _altitude(v):
 
 
 def _home_position(v):
-    s, i, c = v.fleet.backend.state, v.slot, v.commander
+    i, c = v.slot, v.commander
     h = c.home_ned
     lat, lon, alt = v.fleet.ned_to_geodetic(i, h)
     return M.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), h[0], h[1], h[2],

@@ -9,7 +9,9 @@ stdin closes, so it cannot outlive the launcher.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import logging
 import os
 import signal
 import sys
@@ -53,8 +55,27 @@ async def main_async(config: FleetConfig, report) -> int:
     return 0
 
 
+def _logging_from_env() -> None:
+    """The parent's --log-level on stderr and its run log at info or finer, from the environment
+    it exported (SWARMGCS_LOG_LEVEL, SWARMGCS_LOG_FILE; gcs/logs.py, which vehicles/ cannot import)."""
+    level = getattr(logging, os.environ.get("SWARMGCS_LOG_LEVEL", "warning").upper(), logging.WARNING)
+    fmt = logging.Formatter("%(asctime)s %(levelname)-7s %(processName)s[%(process)d] %(name)s: %(message)s")
+    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
+    handlers[0].setLevel(level)
+    if os.environ.get("SWARMGCS_LOG_FILE"):
+        with contextlib.suppress(OSError):
+            handlers.append(logging.FileHandler(os.environ["SWARMGCS_LOG_FILE"], encoding="utf-8"))
+            handlers[-1].setLevel(min(level, logging.INFO))
+    for h in handlers:
+        h.setFormatter(fmt)
+    logging.basicConfig(level=min(h.level for h in handlers), handlers=handlers, force=True)
+    for name in ("asyncio", "numba"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    _logging_from_env()
     config = config_from_json(args[0])
     report = os.fdopen(os.dup(1), "w")
     devnull = os.open(os.devnull, os.O_WRONLY)

@@ -96,6 +96,11 @@ def open_system(ovr: ModuleType, app_type: str = "background") -> Any:
 def import_openvr() -> ModuleType:
     try:
         return importlib.import_module("openvr")
+    except ModuleNotFoundError as exc:
+        if exc.name != "openvr":
+            raise
+        raise SourceUnavailableError(
+            f"openvr: not installed: needs the [vr] extra: pip install 'swarmgcs[vr]'; {OTHER_SOURCES_HINT}") from exc
     except (ImportError, OSError) as exc:
         raise SourceUnavailableError(f"openvr: the openvr package cannot be loaded ({exc}); {OTHER_SOURCES_HINT}") from exc
 

@@ -1,13 +1,14 @@
-// Builds web/dist from web/src: one bundle (three.js included) plus the page and its CSS.
-// Writes into a staging folder and renames it into place, so dist is never half-written.
+// Builds the 3-D view's bundle from web/src into gcs/web/static (package data of gcs.web, so a
+// wheel carries it): one bundle (three.js included) plus the page and its CSS. Writes into a
+// staging folder and renames it into place, so the bundle is never half-written.
 import { build } from "esbuild";
 import { copyFileSync, mkdirSync, rmSync, renameSync, statSync, writeFileSync, existsSync } from "node:fs";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
 const here = dirname(fileURLToPath(import.meta.url));
-const dist = join(here, "dist");
-const stage = join(here, "dist.part");
+const dist = join(here, "..", "gcs", "web", "static");
+const stage = join(here, "..", "gcs", "web", "static.part");
 const t0 = performance.now();
 rmSync(stage, { recursive: true, force: true });
 mkdirSync(stage, { recursive: true });
@@ -27,5 +28,5 @@ const ms = Math.round(performance.now() - t0);
 writeFileSync(join(stage, "build.json"), JSON.stringify({ app_js_bytes: bytes, build_ms: ms }) + "\n");
 rmSync(dist, { recursive: true, force: true });
 renameSync(stage, dist);
-console.log(`web/dist: app.js ${(bytes / 1024).toFixed(0)} KiB, built in ${ms} ms`);
+console.log(`gcs/web/static: app.js ${(bytes / 1024).toFixed(0)} KiB, built in ${ms} ms`);
 if (!existsSync(join(dist, "index.html"))) process.exit(1);

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.frames import GeoPoint
+from gcs.logs import run_log
 from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
@@ -155,15 +156,18 @@ def run(args: argparse.Namespace) -> int:
         port: GcsPort | ProcessPort = ProcessPort(cfg)
     else:
         port = GcsPort(cfg)
-    port.start()
-    app = make_console(port, settings, oplog_path=run_dir / "operator.jsonl")
-    try:
-        if args.headless is not None:
-            app.run(headless=True, size=(160, 50))
-        else:
-            app.run()
-    finally:
-        port.close()
+    # run_dir/swarmgcs.log for this process and the loop/vehicles children; the full-screen
+    # console owns the terminal, so log lines reach stderr only when headless
+    with run_log(run_dir, stderr=args.headless is not None):
+        port.start()
+        app = make_console(port, settings, oplog_path=run_dir / "operator.jsonl")
+        try:
+            if args.headless is not None:
+                app.run(headless=True, size=(160, 50))
+            else:
+                app.run()
+        finally:
+            port.close()
     with contextlib.suppress(Exception):
         app.oplog.close()
     snap = port.latest()
@@ -173,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
               f"min_separation_m={snap.min_separation_m:.2f}")
     if port.quit_result is not None:
         print(f"console: on quit: {port.quit_result.describe()}")
-    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, tlogs/)")
+    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, tlogs/, swarmgcs.log)")
     if port.status == PortStatus.FAILED:
         print(f"swarmgcs console: {port.status_detail}", file=sys.stderr)
         return 1

@@ -28,6 +28,7 @@ from collections import deque
 from multiprocessing.connection import Connection
 from typing import Any
 
+from gcs import logs
 from gcs.loop import GroupResult, LoopSnapshot
 from gcs.types import CouzinParams, Tuning
 
@@ -64,6 +65,7 @@ def _child_main(conn: Connection, cfg: GcsPortConfig) -> None:
         err = open(cfg.run_dir / "loop.stderr", "a", encoding="utf-8", buffering=1)  # noqa: SIM115
         os.dup2(err.fileno(), 2)
         sys.stderr = err
+    logs.setup(stderr=cfg.run_dir is None)  # the parent's --log-level and run log (SWARMGCS_LOG_*)
     source = None
     if cfg.operator is not None and cfg.operator.get("kind", "none") != "none":
         from vr_input import make_source

@@ -6,15 +6,15 @@ from __future__ import annotations
 
 import enum
 
-from px4_contract.mavlink_enums import (  # shared with vehicles/: one definition of each
-    MavAutopilot,
-    MavCmd,
-    MavFrame,
-    MavLandedState,
-    MavModeFlag,
-    MavResult,
-    MavState,
-    MavType,
+from px4_contract.mavlink_enums import (  # shared with vehicles/: one definition of each; re-exported
+    MavAutopilot as MavAutopilot,
+    MavCmd as MavCmd,
+    MavFrame as MavFrame,
+    MavLandedState as MavLandedState,
+    MavModeFlag as MavModeFlag,
+    MavResult as MavResult,
+    MavState as MavState,
+    MavType as MavType,
 )
 
 

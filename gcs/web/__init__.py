@@ -2,7 +2,7 @@
 
 ``start_web(gcs, host, port, token)`` serves the page and the WebSocket inside the asyncio loop
 that runs the ``gcs.loop.Gcs``; ``swarmgcs view`` is the command around it. The page itself is
-built from ``web/`` (three.js, esbuild) into ``web/dist`` by the Makefile.
+built from ``web/`` (three.js, esbuild) into ``gcs/web/static`` (package data) by the Makefile.
 """
 
 from .server import WebServerHandle, start_web

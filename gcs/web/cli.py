@@ -62,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                         help="stop after SECONDS (tests, CI); default: until Ctrl-C")
-    parser.add_argument("--dist", type=Path, default=None, help="serve the page from this folder (default web/dist)")
+    parser.add_argument("--dist", type=Path, default=None, help="serve the page from this folder (default: the bundle inside the package, gcs/web/static)")
 
 
 def _scenario(args: argparse.Namespace) -> tuple[CouzinParams, Environment, Tuning, dict[str, Any] | None, int]:
@@ -140,7 +140,7 @@ async def _serve(args: argparse.Namespace) -> int:
             if web.token:
                 print(f"view: access token {web.token} (control messages without it are refused)", flush=True)
             if not web.bundle_built:
-                print("view: the page's bundle is not built (web/dist); the page says how to build it", flush=True)
+                print("view: the page's bundle is not built (gcs/web/static); the page says how to build it", flush=True)
             if embedded:
                 spec = VehicleSpec(count=args.embedded, model=args.model, speed_factor=args.speed_factor,
                                    port_offset=args.port_offset)

@@ -30,6 +30,7 @@ from urllib.parse import urlsplit
 
 from aiohttp import WSCloseCode, WSMsgType, web
 
+from gcs.resources import data_path
 from gcs.types import ControllerPair, Environment
 
 from .protocol import (
@@ -45,7 +46,7 @@ from .protocol import (
 
 __all__ = ["DEFAULT_DIST", "WebServer", "WebServerHandle", "WebStats", "is_loopback", "start_web"]
 
-DEFAULT_DIST = Path(__file__).resolve().parents[2] / "web" / "dist"
+DEFAULT_DIST = data_path("gcs.web", "static")  # package data, built by scripts/build-web.sh
 MAX_CLIENTS = 16
 MAX_XR_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120)
 

@@ -42,7 +42,7 @@ def chromium_path() -> str:
         pytest.skip("Debian's chromium is not installed (apt-get install chromium); CI installs it")
     if not (DEFAULT_DIST / "index.html").is_file():
         if shutil.which("npm") is None and os.environ.get("CI") != "true":
-            pytest.skip("web/dist is not built and npm is missing here (make test builds it where npm exists)")
-        pytest.fail("web/dist/index.html is missing: run make test (it runs scripts/build-web.sh)")
+            pytest.skip("gcs/web/static is not built and npm is missing here (make test builds it where npm exists)")
+        pytest.fail("gcs/web/static/index.html is missing: run make test (it runs scripts/build-web.sh)")
     return path
 

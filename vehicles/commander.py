@@ -8,6 +8,7 @@ with the speed factor.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ import numpy as np
 from px4_contract import PARAMS_BY_NAME, DllAction, FlightMode, GeofenceAction, OffboardLossAction
 from vehicles.backend import MotorState
 from vehicles.mav_enums import LandedState, MavResult
+
+log = logging.getLogger(__name__)
 
 TAKEOFF_REACHED_M = 0.3
 TOOK_OFF_AGL_M = 0.5
@@ -206,6 +209,7 @@ class Commander:
     # ---- failsafes ----------------------------------------------------------------------
     def _failsafe(self, action: str, why: str, pos, yaw: float) -> None:
         self.events.append(f"{why}: {action}")
+        log.warning("vehicle %d: failsafe: %s: %s", self.sysid, why, action)
         if action == "hold":
             self._enter_hold(pos, yaw)
             self.mode = FlightMode.AUTO_LOITER

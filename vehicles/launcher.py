@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import logging
 import math
 import os
 import signal
@@ -20,6 +21,7 @@ import sys
 from px4_contract import DEFAULT_HOME, PARAMS_BY_NAME, Home
 
 STOP_GRACE_S = 5.0
+log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -112,6 +114,7 @@ async def supervise(configs: list[dict], count: int) -> int:
         done, _ = await asyncio.wait([ready_task, stop_task, *exits], return_when=asyncio.FIRST_COMPLETED)
         if ready_task in done and all(ready_task.result()):
             print(f"ready: {count} vehicles", flush=True)
+            log.info("ready: %d vehicles in %d processes", count, len(children))
             # after "ready" a vehicle process may die or be killed alone (a lost vehicle, on
             # purpose): say so on stderr and keep the others flying
             pending = set(exits)

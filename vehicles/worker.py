@@ -19,6 +19,8 @@ import sys
 from px4_contract import Home
 from vehicles.fleet import Fleet, FleetConfig
 
+log = logging.getLogger("vehicles.worker")  # run as __main__
+
 
 def config_from_json(text: str) -> FleetConfig:
     d = json.loads(text)
@@ -50,6 +52,7 @@ async def main_async(config: FleetConfig, report) -> int:
         await fleet.wait_ready(timeout_s=60.0)
         report.write("ready " + ",".join(str(i) for i in fleet.instances) + "\n")
         report.flush()
+        log.info("ready: instances %s (%s, port offset %d)", list(fleet.instances), config.model, config.port_offset)
         await stop.wait()
     watcher.cancel()
     return 0

@@ -17,6 +17,7 @@ asserts: the tests in ``tests/chaos`` and ``swarmgcs chaos`` read the outcome.
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 import os
 import shutil
@@ -53,6 +54,8 @@ from gcs.types import (
 from px4_contract import DEFAULT_HOME, FlightMode
 
 __all__ = ["FAULTS", "FaultOutcome", "Rig", "chaos_environment", "run_fault"]
+
+log = logging.getLogger(__name__)
 
 REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
 PARAMS = CouzinParams(r_r=1.0, dr_o=1.0, dr_a=14.0, speed_m_s=3.0)
@@ -558,6 +561,7 @@ FAULTS: dict[str, Callable[[FaultOutcome, Rig, int], Awaitable[None]]] = {
 async def run_fault(name: str, rig: Rig = Rig()) -> FaultOutcome:
     """Fly ``rig`` through fault ``name`` and return the outcome (errors are recorded, not raised)."""
     o = FaultOutcome(name, rig.model, rig.n, rig.speed_factor)
+    log.info("fault %s: %d %s vehicles, speed factor %g", name, rig.n, rig.model, rig.speed_factor)
     t0 = time.monotonic()
     for attempt in range(3):
         offset = rig.port_offset(attempt)
@@ -571,4 +575,7 @@ async def run_fault(name: str, rig: Rig = Rig()) -> FaultOutcome:
                 break
     o.wall_s = time.monotonic() - t0
     o.error = o.error[:300]
+    if o.error:
+        log.warning("fault %s: %s", name, o.error)
+    log.info("fault %s: done in %.1f s wall", name, o.wall_s)
     return o

@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import enum
+import logging
 import math
 import time
 from collections import deque
@@ -141,6 +142,10 @@ class EventKind(enum.StrEnum):
     DISARMED = "disarmed"
     OFFBOARD_LOST = "offboard_lost"
     STATUSTEXT = "statustext"
+
+
+WARN_EVENTS = frozenset({EventKind.LOST, EventKind.DUPLICATE, EventKind.OFFBOARD_LOST})  # logged as warnings
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,6 +294,7 @@ class Link:
 
     def _event(self, sysid: int, kind: EventKind, detail: str = "") -> None:
         event = LinkEvent(self.clock.now(), sysid, kind, detail)
+        log.log(logging.WARNING if kind in WARN_EVENTS else logging.INFO, "vehicle %d: %s %s", sysid, kind, detail)
         self._events.append(event)
         self.events_total += 1
         for predicate, fut in self._event_waiters:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import os
 import signal
 import sys
@@ -17,6 +18,8 @@ from pathlib import Path
 from typing import Self
 
 __all__ = ["VehicleLaunchError", "VehicleSpec", "VehiclesProcess"]
+
+log = logging.getLogger(__name__)
 
 
 class VehicleLaunchError(RuntimeError):
@@ -86,8 +89,11 @@ class VehiclesProcess:
                                      f"({' '.join(self.spec.argv()[2:])}){self._stderr_tail()}") from None
         if not line.startswith(b"ready"):
             code = await self._finish()
+            log.error("vehicles exited with status %s before ready", code)
             raise VehicleLaunchError(f"vehicles exited with status {code} before ready "
                                      f"({' '.join(self.spec.argv()[2:])}){self._stderr_tail()}")
+        log.info("vehicles process %d: %s (%d %s, port offset %d)", self.proc.pid, line.decode().strip(),
+                 self.spec.count, self.spec.model, self.spec.port_offset)
 
     def _stderr_tail(self) -> str:
         if self.stderr_path is not None and self.stderr_path.exists():
@@ -119,6 +125,8 @@ class VehiclesProcess:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(proc.pid, signal.SIGKILL)
                 await proc.wait()
+        if proc is not None:
+            log.info("vehicles process %d: stopped, status %s", proc.pid, proc.returncode)
         # the launcher's workers run in sessions of their own: SIGTERM makes the launcher stop them;
         # after a SIGKILL they see their stdin close and exit by themselves
         if self._stderr_file is not None:

@@ -25,6 +25,7 @@ from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
 from gcs.types import CouzinParams, Environment, Tuning
+from gcs.web.tls import TlsError, add_tls_arguments, tls_files_from_args
 from px4_contract import DEFAULT_HOME
 
 from .app import make_console
@@ -70,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--web-port", type=int, default=8765, help="--web: port (0: any free port)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="--web: allow binding beyond loopback; control then needs the printed token")
+    add_tls_arguments(parser)  # --tls, --cert, --key for --web (gcs/web/tls.py)
 
 
 def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] | None) -> dict[str, Any]:
@@ -136,7 +138,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
                         vehicles=vehicles, expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=seed,
                         vehicles_stderr=run_dir / "vehicles.stderr" if embedded else None,
-                        web=WebOptions(args.web_host, args.web_port, args.allow_remote) if args.web else None)
+                        web=_web_options(args))
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless,
@@ -144,10 +146,20 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     return cfg, settings, run_dir
 
 
+def _web_options(args: argparse.Namespace) -> WebOptions | None:
+    if not args.web:
+        if args.tls or args.tls_cert is not None:
+            raise BadInput("--tls/--cert/--key serve the 3-D view: add --web")
+        return None
+    files = tls_files_from_args(args)  # made (or checked) here; the loop's process serves with it
+    return WebOptions(args.web_host, args.web_port, args.allow_remote, tls_cert=files.cert if files else None,
+                      tls_key=files.key if files else None)
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         cfg, settings, run_dir = build(args)
-    except BadInput as exc:
+    except (BadInput, TlsError) as exc:
         print(f"swarmgcs console: {exc}", file=sys.stderr)
         return 2
     if args.loop_in == "process":

@@ -145,6 +145,8 @@ class WebOptions:
     host: str = "127.0.0.1"
     port: int = 8765
     allow_remote: bool = False
+    tls_cert: Path | None = None  # --tls: HTTPS/WSS with this certificate and key (gcs/web/tls.py)
+    tls_key: Path | None = None
 
 
 class GcsPort:
@@ -273,18 +275,23 @@ class GcsPort:
     async def _start_web(self, gcs: Gcs, cfg: GcsPortConfig) -> Any:
         """Start the browser view on this loop; its URL (and token) go to the log and run dir."""
         from gcs.web.server import start_web
+        from gcs.web.tls import TlsFiles, server_context
 
         assert cfg.web is not None
         source = self.source
+        tls = TlsFiles(cfg.web.tls_cert, cfg.web.tls_key) if cfg.web.tls_cert and cfg.web.tls_key else None
         try:
             handle = await start_web(gcs, cfg.web.host, cfg.web.port, environment=cfg.environment,
                                      allow_remote=cfg.web.allow_remote,
                                      pair_provider=(lambda: source.last_pair) if source is not None else None,
-                                     operator_kind=source.kind if source is not None else "none")
-        except (OSError, ValueError) as exc:
+                                     operator_kind=source.kind if source is not None else "none",
+                                     ssl_context=server_context(tls) if tls is not None else None)
+        except (OSError, ValueError) as exc:  # TlsError is a ValueError
             self.note("warning", f"3-D view not started: {exc}")
             return None
         where = handle.url + (f" (token {handle.token})" if handle.token else "")
+        if tls is not None:
+            where += f" (TLS SHA-256 {tls.fingerprint})"
         self.note("web", f"3-D view at {where}")
         if cfg.run_dir is not None:
             (cfg.run_dir / "web.url").write_text(where + "\n", encoding="utf-8")

@@ -3,7 +3,7 @@
     swarmgcs view --embedded 16 --autostart                  # 16 point vehicles, swarm started
     swarmgcs view --scenario scenarios/canyon.toml --embedded 16 --autostart
     swarmgcs view --connect --expect 16                      # vehicles already on PX4's ports
-    swarmgcs view --embedded 16 --host 0.0.0.0 --allow-remote  # a headset on the LAN (token printed)
+    swarmgcs view --embedded 16 --host 0.0.0.0 --allow-remote --tls  # a headset on the LAN: HTTPS
 
 Prints ``view: URL`` once the page is served and ``ready: N vehicles`` once they are aligned;
 open the URL in a browser (a WebXR browser on a headset offers "Enter VR"). The operator is
@@ -29,6 +29,7 @@ from gcs.types import CouzinParams, Environment, Tuning
 from px4_contract import DEFAULT_HOME
 
 from .server import is_loopback, start_web
+from .tls import TlsError, add_tls_arguments, tls_from_args
 
 OPERATORS = ("webxr", "none", "hold", "canyon", "openvr")
 
@@ -62,6 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                         help="stop after SECONDS (tests, CI); default: until Ctrl-C")
+    add_tls_arguments(parser, prefix="")
     parser.add_argument("--dist", type=Path, default=None, help="serve the page from this folder (default: the bundle inside the package, gcs/web/static)")
 
 
@@ -112,6 +114,7 @@ def _source(kind: str, scenario_op: dict[str, Any] | None, environment: Environm
 
 async def _serve(args: argparse.Namespace) -> int:
     params, environment, tuning, scenario_op, seed = _scenario(args)
+    ssl_context = tls_from_args(args, print_to=lambda line: print(f"view: {line}", flush=True))
     source = _source(args.operator, scenario_op, environment, seed)
     embedded = args.embedded is not None
     link = LinkConfig(host="127.0.0.1" if embedded else "0.0.0.0", port_offset=args.port_offset)
@@ -132,7 +135,8 @@ async def _serve(args: argparse.Namespace) -> int:
         try:
             try:
                 web = await start_web(gcs, args.host, args.port, environment=environment, allow_remote=args.allow_remote,
-                                      rate_hz=args.rate_hz, dist_dir=args.dist, operator_kind=args.operator)
+                                      rate_hz=args.rate_hz, dist_dir=args.dist, operator_kind=args.operator,
+                                      ssl_context=ssl_context)
             except OSError as exc:
                 print(f"swarmgcs view: cannot serve on {args.host}:{args.port}: {exc.strerror or exc}", file=sys.stderr)
                 return 2
@@ -185,6 +189,6 @@ def run(args: argparse.Namespace) -> int:
     try:
         _check(args)
         return asyncio.run(_serve(args))
-    except BadInput as exc:
+    except (BadInput, TlsError) as exc:
         print(f"swarmgcs view: {exc}", file=sys.stderr)
         return 2

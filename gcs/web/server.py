@@ -20,7 +20,9 @@ import asyncio
 import contextlib
 import hmac
 import ipaddress
+import logging
 import secrets
+import ssl
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -48,6 +50,7 @@ __all__ = ["DEFAULT_DIST", "WebServer", "WebServerHandle", "WebStats", "is_loopb
 
 DEFAULT_DIST = data_path("gcs.web", "static")  # package data, built by scripts/build-web.sh
 MAX_CLIENTS = 16
+log = logging.getLogger(__name__)
 MAX_XR_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120)
 
 NOT_BUILT_PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>swarmgcs view: not built</title></head>
@@ -127,7 +130,7 @@ class WebServer:
                  environment: Environment | None = None, webxr: Any = None, allow_remote: bool = False,
                  rate_hz: float = 30.0, dist_dir: Path | None = None,
                  pair_provider: Callable[[], ControllerPair | None] | None = None,
-                 operator_kind: str | None = None) -> None:
+                 operator_kind: str | None = None, ssl_context: ssl.SSLContext | None = None) -> None:
         if not is_loopback(host) and not allow_remote:
             raise ValueError(f"binding {host!r} (beyond loopback) needs allow_remote=True (swarmgcs view --allow-remote)")
         if not 1.0 <= rate_hz <= 120.0:
@@ -144,6 +147,7 @@ class WebServer:
                                                str(getattr(src, "kind", getattr(src, "name", "none"))))
         self.rate_hz = rate_hz
         self.dist_dir = dist_dir if dist_dir is not None else DEFAULT_DIST
+        self.ssl_context = ssl_context  # HTTPS and WSS (gcs/web/tls.py) when set
         self._pair_provider = pair_provider
         self.stats = WebStats()
         self._clients: set[_Client] = set()
@@ -160,10 +164,11 @@ class WebServer:
         app.router.add_get("/{name}", self._asset)
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
         await self._runner.setup()
-        site = web.TCPSite(self._runner, self.host, self.port)
+        site = web.TCPSite(self._runner, self.host, self.port, ssl_context=self.ssl_context)
         await site.start()
         addresses = self._runner.addresses  # the bound socket tells the real port when port=0
         self.bound_port = int(addresses[0][1]) if addresses else self.port
+        log.info("3-D view on %s", self.url.split("?")[0])
         self._frame_task = asyncio.ensure_future(self._frames())
 
     async def close(self) -> None:
@@ -181,7 +186,8 @@ class WebServer:
     @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
-        base = f"http://{host}:{self.bound_port or self.port}/"
+        scheme = "https" if self.ssl_context is not None else "http"
+        base = f"{scheme}://{host}:{self.bound_port or self.port}/"
         return base + (f"?token={self.token}" if self.token else "")
 
     @property
@@ -415,17 +421,18 @@ async def start_web(gcs: Any, host: str = "127.0.0.1", port: int = 8765, token: 
                     environment: Environment | None = None, webxr: Any = None, allow_remote: bool = False,
                     rate_hz: float = 30.0, dist_dir: Path | None = None,
                     pair_provider: Callable[[], ControllerPair | None] | None = None,
-                    operator_kind: str | None = None) -> WebServerHandle:
+                    operator_kind: str | None = None, ssl_context: ssl.SSLContext | None = None) -> WebServerHandle:
     """Serve the 3-D view for ``gcs`` (a ``gcs.loop.Gcs``) on the running asyncio loop.
 
     Call it on the loop that runs ``gcs`` (from another thread:
     ``asyncio.run_coroutine_threadsafe(start_web(...), gcs_loop).result()``). ``token`` None:
     none on loopback, a random one beyond it. ``webxr``: the ``WebXRSource`` that ``xr``
     messages feed (None: found behind the loop's source when its kind is webxr).
-    ``port=0`` picks a free port (``handle.port``).
+    ``port=0`` picks a free port (``handle.port``). ``ssl_context``: serve HTTPS and WSS
+    (``gcs.web.tls.server_context``).
     """
     server = WebServer(gcs, host=host, port=port, token=token, environment=environment, webxr=webxr,
                        allow_remote=allow_remote, rate_hz=rate_hz, dist_dir=dist_dir, pair_provider=pair_provider,
-                       operator_kind=operator_kind)
+                       operator_kind=operator_kind, ssl_context=ssl_context)
     await server.start()
     return WebServerHandle(server)

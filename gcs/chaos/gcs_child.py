@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from gcs.chaos.runner import Rig, _open, bring_up
+from gcs.logs import setup_from_env
 
 
 async def main_async(cfg: dict) -> int:
@@ -29,6 +30,7 @@ async def main_async(cfg: dict) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    setup_from_env()  # the chaos runner's --log-level
     return asyncio.run(main_async(json.loads(args[0])))
 
 

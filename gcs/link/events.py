@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import enum
+import logging
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,6 +29,10 @@ class EventKind(enum.StrEnum):
     STATUSTEXT = "statustext"
 
 
+WARN_EVENTS = frozenset({EventKind.LOST, EventKind.DUPLICATE, EventKind.OFFBOARD_LOST})  # logged as warnings
+log = logging.getLogger("gcs.link")
+
+
 @dataclass(frozen=True, slots=True)
 class LinkEvent:
     t_s: float
@@ -48,6 +53,7 @@ class EventLog:
 
     def emit(self, sysid: int, kind: EventKind, detail: str = "") -> None:
         event = LinkEvent(self._clock.now(), sysid, kind, detail)
+        log.log(logging.WARNING if kind in WARN_EVENTS else logging.INFO, "vehicle %d: %s %s", sysid, kind, detail)
         self._ring.append(event)
         self.total += 1
         for predicate, fut in self._waiters:

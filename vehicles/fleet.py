@@ -28,6 +28,7 @@ from vehicles.control import ControlGains, ControlState
 from vehicles.geo import EARTH_RADIUS_M
 from vehicles.link import DropCounters, MavLink, Verifier
 from vehicles.surface import VehicleSurface
+from vehicles.world import World
 
 MODELS = ("f450", "point")
 BATTERY_EVERY = 5      # battery model at a fifth of the outer-loop rate
@@ -100,13 +101,13 @@ class Fleet:
         self.backend = make_backend(config.model, [all_origins[i] for i in self.instances], config.physics_hz)
         n = len(self.instances)
         self.n = n
-        self.sim_t = 0.0
         self.dt = 1.0 / config.control_hz
         self.gains = ControlGains(n)
         self.gains.hover_thrust[:] = self.backend.nominal_hover_thrust
         self.ctl = ControlState(n)
         self.battery = Battery(n)
         self.counters = [DropCounters() for _ in range(n)]
+        self.world = World(self.backend.state, self.battery, self.counters)
         self.yaw_cmd = self.backend.state.att_rad[:, 2].copy()
         self.motor = np.zeros(n, dtype=np.int64)
         self._battery_dt = 0.0
@@ -121,7 +122,7 @@ class Fleet:
             params.listeners.append(lambda name, value, slot=slot: self._apply_param(slot, name, value))
             for name, value in params.values.items():
                 self._apply_param(slot, name, value)
-            self.vehicles.append(VehicleSurface(self, slot, sysid, params, config.telemetry))
+            self.vehicles.append(VehicleSurface(self.world, slot, sysid, params, config.telemetry))
         self._ready = asyncio.Event()
         self._task: asyncio.Task | None = None
         self._stop = False
@@ -141,27 +142,13 @@ class Fleet:
         elif name == "MPC_TILTMAX_AIR":
             g.tilt_max_rad[slot] = math.radians(value)
 
-    # ---- geometry helpers used by telemetry -------------------------------------------
-    def boot_ms(self) -> int:
-        return int(self.sim_t * 1000) & 0xFFFFFFFF
-
-    def ned_to_geodetic(self, slot: int, pos_ned) -> tuple[float, float, float]:
-        s = self.backend.state
-        lat0 = s.origin_lat_deg[slot]
-        lat = lat0 + math.degrees(pos_ned[0] / EARTH_RADIUS_M)
-        lon = s.origin_lon_deg[slot] + math.degrees(pos_ned[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
-        return lat, lon, s.origin_alt_m[slot] - pos_ned[2]
-
-    def geodetic_to_ned(self, slot: int, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
-        """A geodetic point in this vehicle's local NED (NaN in, NaN out per component)."""
-        s = self.backend.state
-        lat0 = s.origin_lat_deg[slot]
-        north = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
-        east = math.radians(lon_deg - s.origin_lon_deg[slot]) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
-        return np.array([north, east, s.origin_alt_m[slot] - alt_amsl_m])
+    @property
+    def sim_t(self) -> float:
+        """Simulated seconds since start."""
+        return self.world.sim_t
 
     def home_alt_amsl(self, slot: int) -> float:
-        return float(self.backend.state.origin_alt_m[slot] - self.vehicles[slot].commander.home_ned[2])
+        return self.vehicles[slot].home_alt_amsl()
 
     # ---- one outer-loop period --------------------------------------------------------
     def step(self) -> None:
@@ -188,7 +175,7 @@ class Fleet:
         if self.steps % BATTERY_EVERY == 0:
             self.battery.step(self._battery_dt, s.thrust, self.motor != MotorState.OFF)
             self._battery_dt = 0.0
-        self.sim_t += dt
+        self.world.sim_t += dt
         self.steps += 1
 
     def send_telemetry(self) -> None:

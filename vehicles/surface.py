@@ -1,6 +1,6 @@
 """The PX4-like MAVLink surface of one vehicle: what it does with each incoming message.
 
-``VehicleSurface`` connects a ``Commander`` (modes, failsafes) and the fleet's state arrays to
+``VehicleSurface`` connects a ``Commander`` (modes, failsafes) and the shared simulation state (``World``) to
 two ``MavLink`` endpoints, the API link and the GCS link, as PX4 SITL has them. Handlers
 validate everything before it can reach the commander; telemetry (``vehicles.telemetry``) is
 sent on simulated-time intervals, adjustable per link with SET_MESSAGE_INTERVAL and
@@ -10,7 +10,6 @@ REQUEST_MESSAGE.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -21,17 +20,15 @@ from vehicles.commander import Commander, OffboardSetpoint, Params
 from vehicles.link import MavLink
 from vehicles.mav_enums import FORCE_DISARM_MAGIC, MAV_TYPE_GCS, MavCmd, MavFrame, MavResult, ModeFlag
 from vehicles.telemetry import BUILDERS, TELEMETRY_PROFILES, Streams
-
-if TYPE_CHECKING:
-    from vehicles.fleet import Fleet
+from vehicles.world import World
 
 M = mavlink
 MAX_POS_M = 1.0e4
 MAX_VEL_M_S = 50.0
 MAX_YAW_RATE = 20.0
 class VehicleSurface:
-    def __init__(self, fleet: Fleet, slot: int, sysid: int, params: Params, telemetry: str = "lean") -> None:
-        self.fleet = fleet
+    def __init__(self, world: World, slot: int, sysid: int, params: Params, telemetry: str = "lean") -> None:
+        self.world = world
         self.slot = slot
         self.sysid = sysid
         self.params = params
@@ -48,13 +45,16 @@ class VehicleSurface:
     # ---- state accessors ------------------------------------------------------------------
     @property
     def t(self) -> float:
-        return self.fleet.sim_t
+        return self.world.sim_t
 
     def pos(self) -> np.ndarray:
-        return self.fleet.backend.state.pos_ned[self.slot]
+        return self.world.state.pos_ned[self.slot]
 
     def yaw(self) -> float:
-        return float(self.fleet.backend.state.att_rad[self.slot, 2])
+        return float(self.world.state.att_rad[self.slot, 2])
+
+    def home_alt_amsl(self) -> float:
+        return float(self.world.state.origin_alt_m[self.slot] - self.commander.home_ned[2])
 
     def links(self):
         return [link for link in (self.api, self.gcs) if link is not None]
@@ -102,7 +102,7 @@ class VehicleSurface:
     def _for_us(self, msg) -> bool:
         ok = msg.target_system in (0, self.sysid)
         if not ok:
-            self.fleet.counters[self.slot].not_for_us += 1
+            self.world.counters[self.slot].not_for_us += 1
         return ok
 
     def _send_param(self, link: MavLink, index: int) -> None:
@@ -112,7 +112,7 @@ class VehicleSurface:
             len(PARAMS), index))
 
     def _on_setpoint(self, link: MavLink, msg) -> None:
-        counters = self.fleet.counters[self.slot]
+        counters = self.world.counters[self.slot]
         if msg.target_system not in (0, self.sysid):
             counters.not_for_us += 1
             return
@@ -160,7 +160,7 @@ class VehicleSurface:
 
     def _on_command(self, link: MavLink, msg) -> None:
         if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, 1):
-            self.fleet.counters[self.slot].not_for_us += 1
+            self.world.counters[self.slot].not_for_us += 1
             return
         params = [msg.param1, msg.param2, msg.param3, msg.param4]
         if msg.get_msgId() == M.MAVLINK_MSG_ID_COMMAND_INT:
@@ -194,7 +194,7 @@ class VehicleSurface:
                 return MavResult.UNSUPPORTED, None
             return c.set_mode(mode, t, pos, yaw), None
         if command == MavCmd.NAV_TAKEOFF:
-            return c.takeoff(p[6], pos, yaw, t, float(self.fleet.home_alt_amsl(self.slot))), None
+            return c.takeoff(p[6], pos, yaw, t, self.home_alt_amsl()), None
         if command == MavCmd.NAV_LAND:
             return c.land(pos, yaw), None
         if command == MavCmd.NAV_RETURN_TO_LAUNCH:
@@ -205,9 +205,9 @@ class VehicleSurface:
             if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
                 if not (-90 <= lat <= 90 and -180 <= lon <= 180):
                     return MavResult.DENIED, None
-                target[:2] = self.fleet.geodetic_to_ned(self.slot, lat, lon, 0.0)[:2]
+                target[:2] = self.world.geodetic_to_ned(self.slot, lat, lon, 0.0)[:2]
             if math.isfinite(alt):
-                target[2] = self.fleet.geodetic_to_ned(self.slot, math.nan, math.nan, alt)[2]
+                target[2] = self.world.geodetic_to_ned(self.slot, math.nan, math.nan, alt)[2]
             if np.any(np.isfinite(target)) and np.nanmax(np.abs(target - pos)) > MAX_POS_M:
                 return MavResult.DENIED, None
             yaw_sp = math.radians(p[3]) if math.isfinite(p[3]) else math.nan

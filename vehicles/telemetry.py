@@ -1,20 +1,23 @@
 """Telemetry of one vehicle: stream schedules on simulated time, rate profiles, and one builder
-per MAVLink message (vehicle state -> message object, packed by the link's codec)."""
+per MAVLink message (vehicle state -> message object, packed by the link's codec).
+
+A builder reads a ``TelemetrySource``: the few things of a vehicle it needs (``World`` for the
+shared state, the vehicle's slot, sysid, commander). ``VehicleSurface`` is one; telemetry never
+imports the surface that calls it."""
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract import FlightMode
+from vehicles.commander import Commander
 from vehicles.mav_enums import (MAV_AUTOPILOT_PX4, MAV_TYPE_QUADROTOR, Capability, MavState, ModeFlag,
                                 SensorBit)
-
-if TYPE_CHECKING:
-    from vehicles.surface import VehicleSurface
+from vehicles.world import World
 
 M = mavlink
 # default stream rates in Hz (simulated time); PX4's own defaults are higher, ours are chosen to
@@ -60,6 +63,21 @@ SENSORS = (SensorBit.GYRO | SensorBit.ACCEL | SensorBit.MAG | SensorBit.ABS_PRES
            | SensorBit.AHRS | SensorBit.BATTERY | SensorBit.PREARM_CHECK)
 
 
+class TelemetrySource(Protocol):
+    """What the builders read of one vehicle."""
+
+    world: World
+    slot: int
+    sysid: int
+    commander: Commander
+    position_target: tuple | None     # (frame, type_mask, OffboardSetpoint) of the last setpoint
+
+    @property
+    def t(self) -> float: ...
+
+    def home_alt_amsl(self) -> float: ...
+
+
 class Streams:
     """Per-link telemetry schedule on simulated time."""
 
@@ -100,7 +118,7 @@ class Streams:
 
 
 # ---- message builders (one per telemetry message) ----------------------------------------
-def _heartbeat(v: VehicleSurface):
+def _heartbeat(v: TelemetrySource):
     c = v.commander
     base = ModeFlag.CUSTOM_MODE_ENABLED
     if c.armed:
@@ -118,25 +136,25 @@ def _heartbeat(v: VehicleSurface):
     return M.MAVLink_heartbeat_message(MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, int(base), int(c.mode), int(status), 3)
 
 
-def _attitude(v):
-    s = v.fleet.backend.state
+def _attitude(v: TelemetrySource):
+    s = v.world.state
     a, r = s.att_rad[v.slot], s.rates_rad_s[v.slot]
-    return M.MAVLink_attitude_message(v.fleet.boot_ms(), a[0], a[1], a[2], r[0], r[1], r[2])
+    return M.MAVLink_attitude_message(v.world.boot_ms(), a[0], a[1], a[2], r[0], r[1], r[2])
 
 
-def _local_position(v):
-    s = v.fleet.backend.state
+def _local_position(v: TelemetrySource):
+    s = v.world.state
     p, vel = s.pos_ned[v.slot], s.vel_ned[v.slot]
-    return M.MAVLink_local_position_ned_message(v.fleet.boot_ms(), p[0], p[1], p[2], vel[0], vel[1], vel[2])
+    return M.MAVLink_local_position_ned_message(v.world.boot_ms(), p[0], p[1], p[2], vel[0], vel[1], vel[2])
 
 
-def _global_position(v):
-    s, i = v.fleet.backend.state, v.slot
+def _global_position(v: TelemetrySource):
+    s, i = v.world.state, v.slot
     vel = s.vel_ned[i]
     hdg = int(math.degrees(s.att_rad[i, 2]) % 360.0 * 100)
-    rel = s.alt_amsl_m[i] - v.fleet.home_alt_amsl(i)
+    rel = s.alt_amsl_m[i] - v.home_alt_amsl()
     return M.MAVLink_global_position_int_message(
-        v.fleet.boot_ms(), int(s.lat_deg[i] * 1e7), int(s.lon_deg[i] * 1e7), int(s.alt_amsl_m[i] * 1000),
+        v.world.boot_ms(), int(s.lat_deg[i] * 1e7), int(s.lon_deg[i] * 1e7), int(s.alt_amsl_m[i] * 1000),
         int(rel * 1000), _i16(vel[0] * 100), _i16(vel[1] * 100), _i16(vel[2] * 100), hdg)
 
 
@@ -144,27 +162,27 @@ def _i16(x: float) -> int:
     return int(max(-32767, min(32767, x)))
 
 
-def _sys_status(v):
-    b = v.fleet.battery
+def _sys_status(v: TelemetrySource):
+    b = v.world.battery
     i = v.slot
     return M.MAVLink_sys_status_message(
         int(SENSORS), int(SENSORS), int(SENSORS), 200, int(b.voltage_v[i] * 1000), int(b.current_a[i] * 100),
-        int(b.soc[i] * 100), 0, min(65535, v.fleet.counters[i].total()), 0, 0, 0, 0)
+        int(b.soc[i] * 100), 0, min(65535, v.world.counters[i].total()), 0, 0, 0, 0)
 
 
-def _extended_sys_state(v):
+def _extended_sys_state(v: TelemetrySource):
     return M.MAVLink_extended_sys_state_message(0, int(v.commander.landed_state))
 
 
-def _battery_status(v):
-    b, i = v.fleet.battery, v.slot
+def _battery_status(v: TelemetrySource):
+    b, i = v.world.battery, v.slot
     cells = [int(b.voltage_v[i] / b.cells * 1000)] * b.cells + [65535] * (10 - b.cells)
     return M.MAVLink_battery_status_message(
         0, 1, 1, 2500, cells, int(b.current_a[i] * 100), int(b.consumed_mah[i]), -1, int(b.soc[i] * 100))
 
 
-def _gps_raw(v):
-    s, i = v.fleet.backend.state, v.slot
+def _gps_raw(v: TelemetrySource):
+    s, i = v.world.state, v.slot
     vel = s.vel_ned[i]
     ground = math.hypot(vel[0], vel[1])
     cog = int(math.degrees(math.atan2(vel[1], vel[0])) % 360 * 100) if ground > 0.2 else 65535
@@ -173,36 +191,36 @@ def _gps_raw(v):
         80, 120, int(ground * 100), cog, 12)
 
 
-def _altitude(v):
-    s, i = v.fleet.backend.state, v.slot
+def _altitude(v: TelemetrySource):
+    s, i = v.world.state, v.slot
     amsl = float(s.alt_amsl_m[i])
     return M.MAVLink_altitude_message(int(v.t * 1e6), amsl, amsl, float(-s.pos_ned[i, 2]),
-                                      amsl - v.fleet.home_alt_amsl(i), float(s.agl_m[i]), float(s.agl_m[i]))
+                                      amsl - v.home_alt_amsl(), float(s.agl_m[i]), float(s.agl_m[i]))
 
 
-def _home_position(v):
-    s, i, c = v.fleet.backend.state, v.slot, v.commander
+def _home_position(v: TelemetrySource):
+    i, c = v.slot, v.commander
     h = c.home_ned
-    lat, lon, alt = v.fleet.ned_to_geodetic(i, h)
+    lat, lon, alt = v.world.ned_to_geodetic(i, h)
     return M.MAVLink_home_position_message(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), h[0], h[1], h[2],
                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(v.t * 1e6))
 
 
-def _gps_origin(v):
-    s, i = v.fleet.backend.state, v.slot
+def _gps_origin(v: TelemetrySource):
+    s, i = v.world.state, v.slot
     return M.MAVLink_gps_global_origin_message(int(s.origin_lat_deg[i] * 1e7), int(s.origin_lon_deg[i] * 1e7),
                                                int(s.origin_alt_m[i] * 1000), int(v.t * 1e6))
 
 
-def _autopilot_version(v):
+def _autopilot_version(v: TelemetrySource):
     caps = (Capability.MISSION_FLOAT | Capability.PARAM_FLOAT | Capability.MISSION_INT | Capability.COMMAND_INT
             | Capability.PARAM_ENCODE_BYTEWISE | Capability.SET_POSITION_TARGET_LOCAL_NED | Capability.MAVLINK2)
     return M.MAVLink_autopilot_version_message(
         int(caps), PX4_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x5357, 0x4743, 0x5357000000 + v.sysid)
 
 
-def _position_target(v):
-    t = v.fleet.boot_ms()
+def _position_target(v: TelemetrySource):
+    t = v.world.boot_ms()
     pt = v.position_target
     if pt is None:
         p = v.commander.hold_ned
@@ -216,19 +234,19 @@ def _position_target(v):
         0.0 if math.isnan(sp.yaw_rad) else sp.yaw_rad, 0.0 if math.isnan(sp.yawrate_rad_s) else sp.yawrate_rad_s)
 
 
-def _attitude_quaternion(v):
-    s = v.fleet.backend.state
+def _attitude_quaternion(v: TelemetrySource):
+    s = v.world.state
     (roll, pitch, yaw), r = s.att_rad[v.slot], s.rates_rad_s[v.slot]
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
     q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
          cr * cp * sy - sr * sp * cy)
-    return M.MAVLink_attitude_quaternion_message(v.fleet.boot_ms(), *q, r[0], r[1], r[2], [0.0] * 4)
+    return M.MAVLink_attitude_quaternion_message(v.world.boot_ms(), *q, r[0], r[1], r[2], [0.0] * 4)
 
 
-def _vfr_hud(v):
-    s, i = v.fleet.backend.state, v.slot
+def _vfr_hud(v: TelemetrySource):
+    s, i = v.world.state, v.slot
     vel = s.vel_ned[i]
     ground = math.hypot(vel[0], vel[1])
     hdg = int(math.degrees(s.att_rad[i, 2]) % 360.0)

@@ -84,3 +84,66 @@ def test_test_modules_have_unique_basenames() -> None:
             names.setdefault(path.name, []).append(str(path.relative_to(ROOT)))
     clashes = {k: v for k, v in names.items() if len(v) > 1}
     assert not clashes, clashes
+
+
+# packages whose modules must not import each other in a circle, counting imports made only for
+# type checking or inside functions (a circle there is still two modules that cannot be read,
+# tested or changed apart)
+ACYCLIC = ("vehicles", "px4_contract")
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph(rel: str) -> dict[str, set[str]]:
+    """module -> the modules of the same package it imports (absolute imports, any depth)."""
+    modules = {module_name(path): path for path in python_files(rel)}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                targets.add(node.module)
+                targets.update(f"{node.module}.{alias.name}" for alias in node.names)
+        graph[name] = {t for t in targets if t in modules and t != name}
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import circle as [a, b, ..., a], or None (depth-first search, three colours)."""
+    state: dict[str, int] = {}          # 1 on the current path, 2 done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (found := visit(nxt)):
+                return found
+        path.pop()
+        state[node] = 2
+        return None
+
+    for start in sorted(graph):
+        if start not in state and (found := visit(start)):
+            return found
+    return None
+
+
+def test_find_cycle_sees_a_circle() -> None:
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+@pytest.mark.parametrize("rel", ACYCLIC)
+def test_no_import_circles(rel: str) -> None:
+    graph = import_graph(rel)
+    assert len(graph) > 1, f"no modules found under {rel}"
+    cycle = find_cycle(graph)
+    assert cycle is None, f"import circle in {rel}: " + " -> ".join(cycle or ())

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -26,7 +27,9 @@ from vehicles.commander import Params
 from vehicles._kernels import control_step, yaw_command
 from vehicles.control import ControlGains, ControlState
 from vehicles.geo import EARTH_RADIUS_M
+from px4_contract.lockstep import VEHICLE_WAIT_WALL_S
 from vehicles.link import DropCounters, MavLink, Verifier
+from vehicles.lockstep import LockstepClient
 from vehicles.surface import VehicleSurface
 from vehicles.world import World
 
@@ -52,6 +55,7 @@ class FleetConfig:
     bind_host: str = "0.0.0.0"
     telemetry: str = "lean"        # "lean" (default rates, cheap at scale) or "px4" (PX4's own rates)
     param_overrides: Mapping[str, float] = field(default_factory=dict)
+    lockstep: tuple[str, int] | None = None   # the GCS clock's address: step only as far as it grants
 
     def __post_init__(self) -> None:
         if self.count < 1 or self.count > 256:   # > 254 only in-process: MAVLink ids end at 254 here
@@ -125,6 +129,7 @@ class Fleet:
             self.vehicles.append(VehicleSurface(self.world, slot, sysid, params, config.telemetry))
         self._ready = asyncio.Event()
         self._task: asyncio.Task | None = None
+        self._lockstep: LockstepClient | None = None
         self._stop = False
         self.steps = 0
         self.slipped_sim_s = 0.0     # simulated time given up because the process could not keep up
@@ -201,25 +206,47 @@ class Fleet:
                                         ("gcs", ports.gcs_local, ports.gcs_remote)):
                 link = MavLink(name, v.sysid, (ports.host, remote), v.handle, self.counters[v.slot],
                                cfg.signing_key, link_id=0 if name == "api" else 1, verifier=verifier)
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 try:
-                    await loop.create_datagram_endpoint(lambda link=link: link, local_addr=(cfg.bind_host, local))
+                    sock.setblocking(False)
+                    sock.bind((cfg.bind_host, local))
                 except OSError as exc:
+                    sock.close()
                     await self.stop()
                     raise OSError(exc.errno, f"cannot bind UDP {cfg.bind_host}:{local} for sysid {v.sysid} "
                                              f"({exc.strerror})") from exc
+                await loop.create_datagram_endpoint(lambda link=link: link, sock=sock)
+                link.sock = sock
                 setattr(v, name, link)
+        if cfg.lockstep is not None:
+            _, self._lockstep = await loop.create_datagram_endpoint(
+                lambda: LockstepClient(cfg.lockstep), remote_addr=cfg.lockstep)
         self._task = asyncio.create_task(self._run(), name="vehicles-sim")
 
     async def _run(self) -> None:
+        if self._lockstep is None:
+            await self._run_free()
+            return
+        while not self._stop:          # own clock until the GCS's clock grants, lockstep until it goes quiet
+            await self._run_free(until_granted=True)
+            await self._run_lockstep()
+
+    async def _run_free(self, until_granted: bool = False) -> None:
         """Step on the scaled wall clock. Bursts of catch-up steps yield to the network at least
         every BURST_WALL_S, so commands are answered promptly even when the process is behind;
-        more than MAX_BEHIND_S (simulated) behind, the clock slips instead of spiralling."""
+        more than MAX_BEHIND_S (simulated) behind, the clock slips instead of spiralling. With
+        ``until_granted``, announce this process to the lockstep clock and return on its grant."""
         loop = asyncio.get_running_loop()
         k = self.config.speed_factor
         wall0 = loop.time()
         done_steps = 0
         max_behind = max(4, int(MAX_BEHIND_S / self.dt))
+        ls = self._lockstep
         while not self._stop:
+            if until_granted and ls is not None:
+                if ls.has_grant:
+                    return
+                ls.hello(self.sim_t, self.dt)
             now = loop.time()
             due = int((now - wall0) * k / self.dt)
             behind = due - done_steps
@@ -235,10 +262,47 @@ class Fleet:
                 done_steps += 1
                 if loop.time() > deadline:
                     break
-            if not self._ready.is_set() and all(v.heartbeats_sent for v in self.vehicles):
-                self._ready.set()
+            self._check_ready()
             next_wall = wall0 + (done_steps + 1) * self.dt / k
             await asyncio.sleep(max(0.0, next_wall - loop.time()))
+
+    async def _run_lockstep(self) -> None:
+        """Step only as far as the clock grants, reading every queued datagram before each grant
+        (so what the GCS sent before it is in force), and say how far we got. Returns when no
+        grant comes for VEHICLE_WAIT_WALL_S: the GCS is gone, we are on our own clock again."""
+        ls = self._lockstep
+        assert ls is not None
+        max_behind = MAX_BEHIND_S
+        while not self._stop:
+            grant = ls.take_grant()
+            if grant is None:
+                try:
+                    await ls.wait_grant(VEHICLE_WAIT_WALL_S)
+                except TimeoutError:
+                    ls.detach()
+                    return
+                continue
+            seq, clock_now_s, until_s = grant
+            if not ls.attached:
+                ls.attach(self.sim_t, clock_now_s)
+            for v in self.vehicles:
+                for link in v.links():
+                    link.drain()
+            allowed = until_s + ls.offset_s
+            if allowed - self.sim_t > max_behind:     # we were left behind (dropped, or stalled)
+                slip = allowed - self.sim_t - max_behind
+                ls.offset_s -= slip
+                self.slipped_sim_s += slip
+                allowed -= slip
+            while self.sim_t + self.dt <= allowed + 1e-9:
+                self.step()
+                self.send_telemetry()
+            ls.done(seq, self.sim_t - ls.offset_s, self.sim_t + self.dt - ls.offset_s)
+            self._check_ready()
+
+    def _check_ready(self) -> None:
+        if not self._ready.is_set() and all(v.heartbeats_sent for v in self.vehicles):
+            self._ready.set()
 
     async def wait_ready(self, timeout_s: float = 10.0) -> None:
         async with asyncio.timeout(timeout_s):
@@ -260,6 +324,8 @@ class Fleet:
         for v in self.vehicles:
             for link in v.links():
                 link.close()
+        if self._lockstep is not None:
+            self._lockstep.close()
         self.backend.close()
 
     async def __aenter__(self) -> Fleet:

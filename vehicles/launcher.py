@@ -18,6 +18,7 @@ import signal
 import sys
 
 from px4_contract import DEFAULT_HOME, PARAMS_BY_NAME, Home
+from px4_contract.lockstep import parse_address
 
 STOP_GRACE_S = 5.0
 
@@ -37,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stream rates: lean defaults (cheap at scale) or PX4's own")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="override a PX4 parameter on every vehicle (repeatable)")
+    parser.add_argument("--lockstep", default=None, metavar="HOST:PORT",
+                        help="step only as far as the GCS's lockstep clock there grants "
+                             "(own clock at --speed-factor until it does, and again if it goes quiet)")
 
 
 def _bad(message: str) -> int:
@@ -54,7 +58,7 @@ def worker_configs(args: argparse.Namespace, home: Home, params: dict) -> list[d
         "home": [home.lat_deg, home.lon_deg, home.alt_amsl_m], "spacing_m": args.spacing,
         "unique_ports": args.unique_ports, "port_offset": args.port_offset,
         "signing_key_file": os.path.abspath(args.signing_key) if args.signing_key else None, "params": params,
-        "telemetry": args.telemetry,
+        "telemetry": args.telemetry, "lockstep": getattr(args, "lockstep_addr", None),
     } for group in groups]
 
 
@@ -76,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
             return _bad(f"--signing-key {args.signing_key}: cannot read ({exc.strerror})")
         if size != 32:
             return _bad(f"--signing-key {args.signing_key}: expected exactly 32 bytes, got {size}")
+    args.lockstep_addr = None
+    if args.lockstep:
+        try:
+            args.lockstep_addr = list(parse_address(args.lockstep))
+        except ValueError as exc:
+            return _bad(f"--lockstep: {exc}")
     params: dict[str, float] = {}
     for item in args.param:
         name, _, value = item.partition("=")

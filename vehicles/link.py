@@ -101,6 +101,7 @@ class MavLink(asyncio.DatagramProtocol):
             self.encoder.signing.link_id = link_id
             self.encoder.signing.timestamp = signing_timestamp_now()
         self._parsers: dict[tuple[str, int], mavlink.MAVLink] = {}
+        self.sock = None         # the bound socket, when the fleet made it (for ``drain``)
         self.sent = 0
         self.received = 0
 
@@ -151,6 +152,20 @@ class MavLink(asyncio.DatagramProtocol):
                 self.on_message(self, msg)
             except Exception:   # a handler bug must not kill the socket; count it
                 self.counters.by_kind["handler_error"] = self.counters.by_kind.get("handler_error", 0) + 1
+
+    def drain(self, limit: int = 4096) -> None:
+        """Handle every datagram already queued on the socket, now (lockstep: what the GCS sent
+        before a grant must be read before the vehicles step into it)."""
+        if self.sock is None:
+            return
+        for _ in range(limit):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:      # ICMP port unreachable reported on the socket
+                return
+            self.datagram_received(data, addr)
 
     # ---- sending -----------------------------------------------------------------------
     def send(self, msg) -> None:

@@ -28,7 +28,7 @@ def config_from_json(text: str) -> FleetConfig:
         count=d["count"], model=d["model"], instances=tuple(d["instances"]), speed_factor=d["speed_factor"],
         home=Home(*d["home"]), spacing_m=d["spacing_m"], unique_ports=d["unique_ports"],
         port_offset=d["port_offset"], signing_key=key, param_overrides=d.get("params", {}),
-        telemetry=d.get("telemetry", "lean"))
+        telemetry=d.get("telemetry", "lean"), lockstep=tuple(d["lockstep"]) if d.get("lockstep") else None)
 
 
 async def main_async(config: FleetConfig, report) -> int:

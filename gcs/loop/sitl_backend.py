@@ -30,6 +30,7 @@ from gcs.frames import GeoPoint
 from gcs.link import EventKind, LinkConfig
 from gcs.link.codec import SigningConfig
 from gcs.loop.api import Gcs, GcsConfig
+from gcs.loop.lockstep import LockstepClock
 from gcs.loop.runner import LoopConfig, LoopSnapshot
 from gcs.loop.tick import TickOutput
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
@@ -50,6 +51,9 @@ class SitlOptions:
     bring_up_timeout_s: float = 60.0  # simulated seconds for take-off
     signing_key_file: Path | None = None
     tick_log: bool = True
+    # the GCS and the vehicles on one clock (gcs.loop.lockstep): exact rates, never a late tick,
+    # as fast as the CPUs allow up to the speed factor; False: each on its own scaled wall clock
+    lockstep: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,10 +118,14 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
     ref = _reference(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
     cores = max(1, (len(__import__("os").sched_getaffinity(0))))
+    clock = LockstepClock(speed_factor) if options.lockstep else None
+    if clock is not None:
+        await clock.start()
     spec = VehicleSpec(count=n, model=str(scenario.values["vehicles.model"]), speed_factor=speed_factor,
                        home=(ref.lat_deg, ref.lon_deg, ref.alt_m), spacing_m=float(scenario.values["vehicles.spacing_m"]),
                        port_offset=options.port_offset, processes=options.processes or min(n, cores),
-                       signing_key_file=options.signing_key_file)
+                       signing_key_file=options.signing_key_file,
+                       lockstep=clock.address if clock is not None else None)
     signing = SigningConfig.from_key_file(options.signing_key_file) if options.signing_key_file else None
     link_cfg = LinkConfig(port_offset=options.port_offset, tlog_dir=out_dir / "tlogs", signing=signing)
     loop_cfg = LoopConfig(seed=scenario.seed, log_path=(out_dir / "ticks.jsonl") if options.tick_log else None)
@@ -138,18 +146,22 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
             await vehicles.start()
         except VehicleLaunchError as exc:
             raise SitlBringUpError(str(exc)) from exc
-        gcs = Gcs.open(gcfg, params=params, environment=scenario.environment, tuning=scenario.tuning, source=source)
+        gcs = Gcs.open(gcfg, params=params, environment=scenario.environment, tuning=scenario.tuning, source=source,
+                       clock=clock)
         async with gcs:
-            metrics = await _fly(gcs, scenario, recorder, bring_up, progress, options)
+            metrics = await _fly(gcs, scenario, recorder, bring_up, progress, options, vehicles, speed_factor)
     finally:
         await vehicles.stop()
+        if clock is not None:
+            await clock.close()
         if source is not None:
             source.close()
     return SitlResult(metrics=metrics, recorder=recorder, bring_up=bring_up)
 
 
 async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
-               progress: Callable[[float], None] | None, options: SitlOptions) -> dict[str, Any]:
+               progress: Callable[[float], None] | None, options: SitlOptions, vehicles: VehiclesProcess,
+               speed_factor: float) -> dict[str, Any]:
     n = scenario.n_agents
     clock = gcs.clock
     wall0 = time.monotonic()
@@ -207,9 +219,13 @@ async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
     await step("offboard", gcs.start_swarm(sysids))
     t_swarm = clock.now()
     sent_swarm0 = gcs.link.setpoints_sent
+    late0 = gcs.loop.late_ticks
+    cost0 = (time.monotonic(), time.process_time(), vehicles.cpu_s())
     await clock.sleep_until(t_start[0] + scenario.duration_s)
     t_end = clock.now()
     sent_swarm1 = gcs.link.setpoints_sent
+    cost1 = (time.monotonic(), time.process_time(), vehicles.cpu_s())
+    late_swarm = gcs.loop.late_ticks - late0
     gcs.loop.tick_listeners.remove(on_tick)
     events, _ = gcs.link.events(events_from)
     lost = sorted({e.sysid for e in events if e.kind == EventKind.LOST})
@@ -231,8 +247,16 @@ async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
         "setpoint_rate_target_hz": gcs.link.config.offboard_rate_hz,
         "landed_all": bool(landed.ok),
         "disarmed_all": bool(not fleet.armed.any()),
-        "speed_factor": clock.speed_factor,
+        "speed_factor": speed_factor,
+        "lockstep": isinstance(clock, LockstepClock),
         "loop_late_ticks": gcs.loop.late_ticks,
+        "loop_late_ticks_swarm": late_swarm,
+        # while the swarm flew: simulated seconds per wall second, and CPU seconds per simulated
+        # second of this (GCS) process and of the vehicle processes (what decides the factor a
+        # machine can hold: about cores / (gcs + vehicles))
+        "speed_factor_achieved": round(swarm_s / max(1e-9, cost1[0] - cost0[0]), 3),
+        "cpu_s_per_sim_s_gcs": round((cost1[1] - cost0[1]) / swarm_s, 4),
+        "cpu_s_per_sim_s_vehicles": round((cost1[2] - cost0[2]) / swarm_s, 4),
         "tick_compute_ms_median": round(1e3 * float(np.median(gcs.loop.tick_compute_s)), 3),
         "bring_up": dict(bring_up),
         "bring_up_wall_s": round(time.monotonic() - wall0, 3),

@@ -18,6 +18,8 @@ from typing import Self
 
 __all__ = ["VehicleLaunchError", "VehicleSpec", "VehiclesProcess"]
 
+_CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
 
 class VehicleLaunchError(RuntimeError):
     """The vehicles could not be started; the message says why (their stderr tail included)."""
@@ -34,6 +36,7 @@ class VehicleSpec:
     processes: int | None = None
     signing_key_file: Path | None = None
     params: tuple[tuple[str, float], ...] = ()
+    lockstep: tuple[str, int] | None = None  # a LockstepClock's address: the vehicles step only as it grants
 
     def argv(self) -> list[str]:
         args = [sys.executable, "-m", "gcs.cli", "vehicles", "--count", str(self.count), "--model", self.model,
@@ -47,6 +50,8 @@ class VehicleSpec:
             args += ["--signing-key", str(self.signing_key_file)]
         for name, value in self.params:
             args += ["--param", f"{name}={value}"]
+        if self.lockstep is not None:
+            args += ["--lockstep", f"{self.lockstep[0]}:{self.lockstep[1]}"]
         return args
 
 
@@ -102,6 +107,31 @@ class VehiclesProcess:
             async with asyncio.timeout(10.0):
                 return await self.proc.wait()
         return self.proc.returncode
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) used so far by the launcher and every process under it
+        (Linux /proc; 0.0 where that is not readable)."""
+        if self.proc is None:
+            return 0.0
+        stats: dict[int, tuple[int, float]] = {}
+        with contextlib.suppress(OSError):
+            for entry in os.listdir("/proc"):
+                if entry.isdigit():
+                    try:
+                        with open(f"/proc/{entry}/stat", encoding="ascii", errors="replace") as fh:
+                            fields = fh.read().rsplit(")", 1)[1].split()
+                    except OSError:
+                        continue
+                    stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / _CLK_TCK)
+        tree, total, todo = set(), 0.0, [self.proc.pid]
+        while todo:
+            pid = todo.pop()
+            if pid in tree or pid not in stats:
+                continue
+            tree.add(pid)
+            total += stats[pid][1]
+            todo.extend(p for p, (ppid, _) in stats.items() if ppid == pid)
+        return total
 
     @property
     def running(self) -> bool:

@@ -16,7 +16,7 @@ from gcs import swarm
 from gcs.influence import influence_field
 from gcs.types import ControllerPair, SwarmState, SwarmView
 from scenarios.config import Scenario, ScenarioError
-from scenarios.metrics import MetricsRecorder
+from scenarios.metrics import MetricsRecorder, make_recorder
 
 __all__ = ["KinematicResult", "make_operator", "run_kinematic", "spawn_state"]
 
@@ -88,10 +88,7 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
     rng = np.random.default_rng(scenario.seed)
     state = spawn_state(scenario, rng)
     steps = int(round(scenario.duration_s / params.tau_s))
-    recorder = MetricsRecorder(
-        n_agents=state.n, environment=env, link_radius_m=params.r_a,
-        keep_trajectories=bool(scenario.values["run.record_trajectories"]) and state.n <= MAX_TRAJECTORY_AGENTS,
-    )
+    recorder = make_recorder(scenario, state.n, keep_trajectories=state.n <= MAX_TRAJECTORY_AGENTS)
     operator = make_operator(scenario, record_path)
     try:
         u = np.zeros((state.n, 3))
@@ -107,7 +104,8 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
             state = result.state
             engaged = (pair.left.active_weight > 0, pair.right.active_weight > 0)
             recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active,
-                            u[state.active].mean(axis=0), tuning.alpha, engaged)
+                            u[state.active].mean(axis=0), tuning.alpha, engaged,
+                            autonomy_share=swarm.autonomy_share(result.desired_ned, result.alpha_u_ned, state.active))
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
     finally:

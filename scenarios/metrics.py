@@ -16,13 +16,67 @@ import numpy as np
 from gcs import swarm
 from gcs.types import Environment, Wall
 
-__all__ = ["MetricsRecorder", "TIMESERIES_COLUMNS", "canyon_progress"]
+__all__ = [
+    "MetricsRecorder", "TIMESERIES_COLUMNS", "canyon_progress", "ks_statistic", "make_recorder",
+    "neighbour_metrics_every_k", "settle_index",
+]
 
 TIMESERIES_COLUMNS = (
     "t", "p_group", "m_group", "centroid_n", "centroid_e", "centroid_d",
     "u_n", "u_e", "u_d", "alpha", "n_active", "min_nn_m", "safety_events",
     "left_engaged", "right_engaged", "yaw_mean_deg", "roll_mean_deg", "pitch_mean_deg",
+    "autonomy_share", "influenced", "local_order", "n_groups",
 )
+# the spawn transient: "before" starts once the order parameters have been calm for
+# SETTLE_WINDOW_S (running s.d. of p_group and of m_group both below SETTLE_SD), and not before
+# settle_min_s (two reversal times, 2 * 180 deg / theta, given by the backend)
+SETTLE_WINDOW_S = 5.0
+SETTLE_SD = 0.05
+NN_SAMPLE_MAX = 256  # nearest-neighbour distances kept per measured tick (a stride through the agents)
+NEIGHBOUR_METRICS_EVERY_N = 2000  # above this many agents, the neighbour metrics skip ticks
+
+
+def neighbour_metrics_every_k(n_agents: int) -> int:
+    """Every how many ticks the neighbour metrics (nearest neighbours, local order, groups)
+    are computed: every tick up to NEIGHBOUR_METRICS_EVERY_N agents, then every k-th with k
+    growing with N (k = 5 at 10 000 agents), so that their cost per tick stays bounded."""
+    return max(1, -(-int(n_agents) // NEIGHBOUR_METRICS_EVERY_N))
+
+
+def ks_statistic(a: np.ndarray, b: np.ndarray) -> float:
+    """Two-sample Kolmogorov-Smirnov statistic sup_x |F_a(x) - F_b(x)| (0: same distribution
+    of values, 1: disjoint). Infinite values (an agent alone) are values like any other."""
+    a = np.sort(np.asarray(a, dtype=float))
+    b = np.sort(np.asarray(b, dtype=float))
+    if a.size == 0 or b.size == 0:
+        raise ValueError("ks_statistic needs two non-empty samples")
+    x = np.concatenate([a, b])
+    fa = np.searchsorted(a, x, side="right") / a.size
+    fb = np.searchsorted(b, x, side="right") / b.size
+    return float(np.max(np.abs(fa - fb)))
+
+
+def settle_index(t_s: np.ndarray, p_group: np.ndarray, m_group: np.ndarray, min_s: float) -> int | None:
+    """The first tick at or after ``min_s`` that ends a SETTLE_WINDOW_S window over which the
+    s.d. of both p_group and m_group is below SETTLE_SD; None if the run never calms down."""
+    t = np.asarray(t_s, dtype=float)
+    if t.size == 0:
+        return None
+    k = np.arange(t.size)
+    lo = np.searchsorted(t, t - SETTLE_WINDOW_S, side="left")  # window: ticks lo[k]..k
+    calm = t >= max(float(min_s), float(t[0]) + SETTLE_WINDOW_S)
+    for series in (p_group, m_group):
+        x = np.asarray(series, dtype=float)
+        c1 = np.concatenate([[0.0], np.cumsum(x)])
+        c2 = np.concatenate([[0.0], np.cumsum(x * x)])
+        n = k + 1 - lo
+        mean = (c1[k + 1] - c1[lo]) / n
+        var = (c2[k + 1] - c2[lo]) / n - mean * mean
+        calm &= var < SETTLE_SD**2  # NaN (no agents) is never calm
+    hits = np.flatnonzero(calm)
+    return int(hits[0]) if hits.size else None
+
+
 ATTITUDE_AXES = ("roll", "pitch", "yaw")
 
 
@@ -33,6 +87,18 @@ def _circular_mean_deg(angles_rad: np.ndarray) -> float:
     return float(np.degrees(np.arctan2(np.sin(a).mean(), np.cos(a).mean())))
 
 
+def make_recorder(scenario: Any, n_agents: int, *, keep_trajectories: bool = True) -> MetricsRecorder:
+    """The recorder a backend uses for ``scenario``: groups linked within r_a, local order
+    within r_o, the spawn transient no shorter than two reversal times (2 * 180 deg / theta)."""
+    params = scenario.couzin
+    return MetricsRecorder(
+        n_agents=n_agents, environment=scenario.environment, link_radius_m=params.r_a,
+        keep_trajectories=bool(scenario.values["run.record_trajectories"]) and keep_trajectories,
+        local_radius_m=params.r_o, neighbour_every_k=neighbour_metrics_every_k(n_agents),
+        settle_min_s=2.0 * 180.0 / params.turn_rate_deg_s,
+    )
+
+
 def canyon_progress(pos_ned: np.ndarray, wall: Wall) -> np.ndarray:
     """(N,) int: -1 before the wall, 0 in its slab, +1 beyond it (north of its far face)."""
     north = pos_ned[:, 0]
@@ -41,16 +107,28 @@ def canyon_progress(pos_ned: np.ndarray, wall: Wall) -> np.ndarray:
 
 @dataclass
 class MetricsRecorder:
-    """Collects a run tick by tick. ``keep_trajectories`` stores every position (small N only)."""
+    """Collects a run tick by tick. ``keep_trajectories`` stores every position (small N only).
+
+    ``link_radius_m`` links agents into groups (the backends pass r_a = r_r + dr_o + dr_a: two
+    agents closer than that perceive each other); ``local_radius_m`` is the neighbourhood of
+    the local order (the backends pass r_o = r_r + dr_o, the zone of orientation); the
+    neighbour metrics (nearest neighbours, local order, groups) are computed every
+    ``neighbour_every_k``-th tick (``neighbour_metrics_every_k``); ``settle_min_s`` is the
+    earliest time the spawn transient may count as settled.
+    """
 
     n_agents: int
     environment: Environment
     link_radius_m: float
     keep_trajectories: bool = True
+    local_radius_m: float = 3.0
+    neighbour_every_k: int = 1
+    settle_min_s: float = 9.0
     rows: list[tuple[float, ...]] = field(default_factory=list)
     traj_t: list[float] = field(default_factory=list)
     traj_pos: list[np.ndarray] = field(default_factory=list)
     traj_heading: list[np.ndarray] = field(default_factory=list)
+    nn_samples: dict[int, np.ndarray] = field(default_factory=dict)  # tick index -> sampled nn distances
     safety_total: int = 0
     min_separation_m: float = float("inf")
     passed_at_s: np.ndarray = field(init=False)
@@ -64,20 +142,33 @@ class MetricsRecorder:
     def __post_init__(self) -> None:
         self.passed_at_s = np.full(self.n_agents, np.nan)
         self.breached_wall = np.zeros(self.n_agents, dtype=bool)
+        if int(self.neighbour_every_k) < 1:
+            raise ValueError(f"MetricsRecorder.neighbour_every_k must be >= 1, got {self.neighbour_every_k!r}")
 
     def record(self, t_s: float, pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray,
                u_mean_ned: np.ndarray, alpha: float, engaged: tuple[bool, bool] = (False, False),
-               attitude_rpy_rad: np.ndarray | None = None) -> None:
+               attitude_rpy_rad: np.ndarray | None = None, autonomy_share: float = 1.0) -> None:
         """One tick. ``attitude_rpy_rad`` (N,3): the vehicles' own roll, pitch, yaw (sitl backend);
-        without it the yaw is the heading's and roll and pitch are unknown (NaN)."""
+        without it the yaw is the heading's and roll and pitch are unknown (NaN).
+        ``autonomy_share``: ``gcs.swarm.autonomy_share`` of the step that produced this tick.
+        The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``)."""
         act = np.asarray(active, dtype=bool)
+        tick = len(self.rows)
         p_group = swarm.polarisation(heading_ned, act)
         m_group = swarm.milling(pos_ned, heading_ned, act)
         centre = swarm.centroid(pos_ned, act)
-        nn = swarm.nearest_neighbour_distances(pos_ned, act)
-        min_nn = float(nn.min()) if nn.size else float("nan")
-        if nn.size:
-            self.min_separation_m = min(self.min_separation_m, min_nn)
+        min_nn = local = n_groups = float("nan")
+        if tick % self.neighbour_every_k == 0:
+            nn = swarm.nearest_neighbour_distances(pos_ned, act)
+            if nn.size:
+                min_nn = float(nn.min())
+                self.min_separation_m = min(self.min_separation_m, min_nn)
+                stride = -(-nn.size // NN_SAMPLE_MAX)
+                self.nn_samples[tick] = nn[::stride].astype(np.float32)
+            lo = swarm.local_order(pos_ned, heading_ned, act, self.local_radius_m)
+            lo = lo[np.isfinite(lo)]
+            local = float(lo.mean()) if lo.size else float("nan")
+            n_groups = float(swarm.count_groups(pos_ned, act, self.link_radius_m))
         inside, close_pairs = swarm.safety_events(pos_ned, act, self.environment)
         self.safety_total += int(inside) + int(close_pairs)
         if self._first_centroid is None:
@@ -90,9 +181,11 @@ class MetricsRecorder:
             h = np.asarray(heading_ned, dtype=float)[act]
             roll = pitch = float("nan")
             yaw = _circular_mean_deg(np.arctan2(h[:, 1], h[:, 0]))
+        influenced = bool(alpha > 0 and (engaged[0] or engaged[1]))
         self.rows.append((
             t_s, p_group, m_group, *centre, *np.asarray(u_mean_ned, dtype=float), alpha, int(act.sum()),
             min_nn, self.safety_total, int(engaged[0]), int(engaged[1]), yaw, roll, pitch,
+            float(autonomy_share), int(influenced), local, n_groups,
         ))
         if self.keep_trajectories:
             self.traj_t.append(t_s)
@@ -118,20 +211,61 @@ class MetricsRecorder:
     def timeseries(self) -> np.ndarray:
         return np.array(self.rows, dtype=float).reshape(-1, len(TIMESERIES_COLUMNS))
 
-    def phase_means(self, influence_active: np.ndarray) -> dict[str, Any]:
-        """p_group/m_group before, during and after the influence was on (None if a phase is empty)."""
+    def phases(self, influenced: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Tick masks of the phases ``before`` (autonomous, from the settled spawn transient to
+        the first influenced tick), ``during`` (influenced ticks) and ``after`` (after the last
+        influenced tick), and how the start of ``before`` was decided. Without influence the
+        whole settled run is ``before``."""
         ts = self.timeseries()
-        if ts.size == 0 or not influence_active.any():
+        n = len(ts)
+        idx = np.flatnonzero(influenced)
+        first = int(idx[0]) if idx.size else n
+        col = {name: ts[:, i] for i, name in enumerate(TIMESERIES_COLUMNS)}
+        settled = settle_index(col["t"][:first], col["p_group"][:first], col["m_group"][:first], self.settle_min_s)
+        rule = "calm"
+        if settled is None:  # never calm before the influence: the later half of what there is
+            settled, rule = first // 2, "second half"
+        ticks = np.arange(n)
+        masks = {
+            "before": (ticks >= settled) & (ticks < first),
+            "during": np.asarray(influenced, dtype=bool),
+            "after": ticks > int(idx[-1]) if idx.size else np.zeros(n, dtype=bool),
+        }
+        info = {
+            "settled_at_s": float(col["t"][settled]) if settled < n else None,
+            "settle_rule": rule,
+        }
+        return masks, info
+
+    def phase_means(self, influenced: np.ndarray) -> dict[str, Any]:
+        """p_group, m_group and local_order before, during and after the influence (None where a
+        phase is empty), and nn_ks_during: the KS statistic of the nearest-neighbour distances
+        during the influence against those before it."""
+        ts = self.timeseries()
+        if ts.size == 0:
             return {}
-        idx = np.flatnonzero(influence_active)
-        before = np.arange(len(ts)) < idx[0]
-        after = np.arange(len(ts)) > idx[-1]
-        out: dict[str, Any] = {}
-        for label, mask in (("before", before), ("during", influence_active), ("after", after)):
-            for col in ("p_group", "m_group"):
-                values = ts[mask, TIMESERIES_COLUMNS.index(col)]
-                out[f"{col}_{label}"] = float(values.mean()) if values.size else None
+        masks, info = self.phases(influenced)
+        out: dict[str, Any] = dict(info)
+        for label, mask in masks.items():
+            for name in ("p_group", "m_group", "local_order"):
+                values = ts[mask, TIMESERIES_COLUMNS.index(name)]
+                values = values[np.isfinite(values)]
+                out[f"{name}_{label}"] = float(values.mean()) if values.size else None
+        share = ts[masks["during"], TIMESERIES_COLUMNS.index("autonomy_share")]
+        share = share[np.isfinite(share)]
+        out["autonomy_share_during"] = float(share.mean()) if share.size else None
+        pooled = {label: self._pooled_nn(mask) for label, mask in masks.items()}
+        for label in ("during", "after"):
+            ok = pooled["before"].size and pooled[label].size
+            out[f"nn_ks_{label}"] = ks_statistic(pooled[label], pooled["before"]) if ok else None
+        for label, values in pooled.items():
+            fin = values[np.isfinite(values)]
+            out[f"nn_median_m_{label}"] = float(np.median(fin)) if fin.size else None
         return out
+
+    def _pooled_nn(self, mask: np.ndarray) -> np.ndarray:
+        parts = [v for k, v in self.nn_samples.items() if k < len(mask) and mask[k]]
+        return np.concatenate(parts).astype(float) if parts else np.zeros(0)
 
     def attitude_stats(self, influence_active: np.ndarray) -> dict[str, Any]:
         """Mean and spread (s.d. over time) of the swarm-average roll, pitch and yaw (deg),
@@ -165,8 +299,8 @@ class MetricsRecorder:
         assert self._last_pos is not None and self._last_heading is not None and self._last_active is not None
         final_active = self._last_active
         nn_final = swarm.nearest_neighbour_distances(self._last_pos, final_active)
-        u_norm = np.linalg.norm(ts[:, 6:9], axis=1) * col["alpha"]
-        influence_on = (u_norm > 1e-9) | (col["left_engaged"] > 0) | (col["right_engaged"] > 0)
+        influence_on = col["influenced"] > 0
+        n_groups = col["n_groups"][np.isfinite(col["n_groups"])]
         summary: dict[str, Any] = {
             "duration_s": duration_s,
             "steps": steps,
@@ -183,6 +317,11 @@ class MetricsRecorder:
                 {q: float(np.quantile(nn_final, float(q))) for q in ("0.05", "0.25", "0.5", "0.75", "0.95")} if nn_final.size else None
             ),
             "influence_active_fraction": float(influence_on.mean()) if len(ts) else 0.0,
+            "autonomy_share_mean": float(np.nanmean(col["autonomy_share"])) if len(ts) else None,
+            "n_groups_max": int(n_groups.max()) if n_groups.size else None,
+            "n_groups_link_radius_m": float(self.link_radius_m),
+            "local_order_radius_m": float(self.local_radius_m),
+            "neighbour_metrics_every_k": int(self.neighbour_every_k),
             **self.phase_means(influence_on),
             **self.attitude_stats(influence_on),
         }

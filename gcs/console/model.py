@@ -182,6 +182,7 @@ class SwarmSummary:
     centroid_ned: tuple[float, float, float]
     min_separation_m: float
     mean_u: float  # mean |alpha * u_i| over members
+    autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (LoopSnapshot)
 
 
 def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
@@ -192,7 +193,7 @@ def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
     mean_u = float(np.linalg.norm(snap.u_ned[members], axis=1).mean() * snap.tuning.alpha) if members.any() else 0.0
     return SwarmSummary(snap.t_s, snap.tick, f.n, int(f.in_offboard.sum()), int(members.sum()),
                         float(snap.polarisation), float(snap.milling), centroid,  # type: ignore[arg-type]
-                        float(snap.min_separation_m), mean_u)
+                        float(snap.min_separation_m), mean_u, float(snap.autonomy_share))
 
 
 class History:

@@ -66,6 +66,7 @@ class LoopSnapshot:
     left: tuple[int, ...]  # sysids in the swarm set but not members this tick (lost / out of OFFBOARD)
     events: tuple[LinkEvent | LoopEvent, ...]  # new since the previous snapshot
     tick_compute_s: float  # wall time spent in this tick
+    autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
 
 
 class SwarmLoop:
@@ -247,7 +248,8 @@ class SwarmLoop:
             tuning=self.tuning, params=self.params, heading_ned=head_out,
             u_ned=out.u_ned if out is not None else np.zeros((n, 3)),
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
-            polarisation=p_group, milling=m_group, min_separation_m=float(nn.min()) if nn.size else math.inf,
+            polarisation=p_group, milling=m_group,
+            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
             left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
         )
@@ -258,7 +260,7 @@ class SwarmLoop:
                 vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else yaw,
                 events=[{"t_s": round(e.t_s, 4), "sysid": e.sysid, "kind": str(e.kind), "detail": e.detail}
                         for e in snap.events],
-                extra={"p_group": p_group, "m_group": m_group,
+                extra={"p_group": p_group, "m_group": m_group, "autonomy_share": snap.autonomy_share,
                        "pos_ned": np.round(np.nan_to_num(fleet.pos_ned), 3).tolist(),
                        "vel_ned": np.round(np.nan_to_num(fleet.vel_ned), 3).tolist()})
         self._tick += 1

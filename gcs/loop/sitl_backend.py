@@ -104,8 +104,9 @@ def run_sitl(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
 async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
                          progress: Callable[[float], None] | None = None,
                          options: SitlOptions = SitlOptions()) -> SitlResult:
-    from scenarios.metrics import (
-        MetricsRecorder,  # the runner's shared recorder (same metrics as kinematic)
+    from scenarios.metrics import (  # the runner's shared recorder (same metrics as kinematic)
+        MetricsRecorder,
+        make_recorder,
     )
 
     n = scenario.n_agents
@@ -123,12 +124,11 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
     loop_cfg = LoopConfig(seed=scenario.seed, log_path=(out_dir / "ticks.jsonl") if options.tick_log else None)
     gcfg = GcsConfig(link=link_cfg, loop=loop_cfg, reference=ref, speed_factor=speed_factor)
     params = scenario.couzin
-    recorder = MetricsRecorder(n_agents=n, environment=scenario.environment, link_radius_m=params.r_a,
-                               keep_trajectories=bool(scenario.values["run.record_trajectories"]) and n <= 512)
+    recorder = make_recorder(scenario, n, keep_trajectories=n <= 512)
     # build the recorder's JIT kernels now, not on the first tick of the flight
     warm = MetricsRecorder(n_agents=2, environment=scenario.environment, link_radius_m=params.r_a, keep_trajectories=False)
     warm.record(0.0, np.array([[0.0, 0.0, -20.0], [3.0, 0.0, -20.0]]), np.array([[1.0, 0, 0], [1.0, 0, 0]]),
-                np.ones(2, dtype=bool), np.zeros(3), 0.0)
+                np.ones(2, dtype=bool), np.zeros(3), 0.0, autonomy_share=1.0)
     warm.summary(steps=1, duration_s=0.1)
     source = _make_source(scenario)
     bring_up: dict[str, str] = {}
@@ -193,7 +193,8 @@ async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
         pair = gcs.loop.last_pair
         engaged = (bool(pair and pair.left.active_weight > 0), bool(pair and pair.right.active_weight > 0))
         recorder.record(snap.t_s - t_start[0], _pad(pos, n), _pad(heading, n), _pad_b(active, n), u_mean,
-                        gcs.tuning.alpha, engaged, attitude_rpy_rad=_pad(np.nan_to_num(fleet.attitude_rpy_rad), n))
+                        gcs.tuning.alpha, engaged, attitude_rpy_rad=_pad(np.nan_to_num(fleet.attitude_rpy_rad), n),
+                        autonomy_share=snap.autonomy_share)
         if progress is not None and snap.tick % 16 == 0:
             progress(snap.t_s - t_start[0])
 

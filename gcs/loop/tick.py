@@ -48,7 +48,9 @@ class TickInput:
 class TickOutput:
     heading_ned: np.ndarray  # (N,3) new model headings
     u_ned: np.ndarray  # (N,3) influence (zeros without a pair)
-    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone
+    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone (on the model's scale)
+    alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as the model added it to d_i (zeros without influence)
+    autonomy_share: float  # mean over members of |d_i| / (|d_i| + |alpha u_i|) (gcs.swarm.autonomy_share)
     steered_ned: np.ndarray  # (N,3) after influence and obstacles
     vel_cmd_ned: np.ndarray  # (N,3) before safety
     vel_sp_ned: np.ndarray  # (N,3) after safety (zeros for non-members)
@@ -89,8 +91,11 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
         new_heading = np.array(result.state.heading_ned)
         desired = np.array(result.desired_ned)
         steered = np.array(result.steered_ned)
+        alpha_u = np.array(result.alpha_u_ned)
+        autonomy = swarm.autonomy_share(desired, alpha_u, members)
     else:
         new_heading, desired, steered = heading, np.zeros((n, 3)), np.zeros((n, 3))
+        alpha_u, autonomy = np.zeros((n, 3)), float("nan")
     vel_cmd = np.where(members[:, None], new_heading * inp.params.speed_m_s, 0.0)
     safe = apply_safety(pos, vel_cmd, inp.environment, inp.safety, commanded=members, present=inp.present,
                         vel_meas_ned=vel)
@@ -101,4 +106,4 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
     step = (want - yaw_prev + np.pi) % (2 * np.pi) - np.pi  # shortest way round
     max_step = inp.yaw_rate_max_rad_s * inp.dt_s
     yaw = (yaw_prev + np.clip(step, -max_step, max_step) + np.pi) % (2 * np.pi) - np.pi
-    return TickOutput(new_heading, u, desired, steered, vel_cmd, vel_sp, yaw, safe)
+    return TickOutput(new_heading, u, desired, alpha_u, autonomy, steered, vel_cmd, vel_sp, yaw, safe)

@@ -6,17 +6,27 @@ the turn-rate limit with noise (``turn_toward``) and the move. The order paramet
 functions of positions and headings. See docs/swarm.md.
 """
 
-from gcs.swarm.metrics import centroid, count_groups, milling, nearest_neighbour_distances, polarisation
+from gcs.swarm.metrics import (
+    autonomy_share,
+    centroid,
+    count_groups,
+    local_order,
+    milling,
+    nearest_neighbour_distances,
+    polarisation,
+)
 from gcs.swarm.model import ALLPAIRS_MAX_N, StepResult, couzin_directions, step, turn_toward
 from gcs.swarm.obstacles import avoid_obstacles, safety_events
 
 __all__ = [
     "ALLPAIRS_MAX_N",
     "StepResult",
+    "autonomy_share",
     "avoid_obstacles",
     "centroid",
     "count_groups",
     "couzin_directions",
+    "local_order",
     "milling",
     "nearest_neighbour_distances",
     "polarisation",

@@ -620,3 +620,49 @@ def close_pairs(pos, idx, radius_m, want_groups):
         if _find(parent, k) == k:
             groups += 1
     return pairs, groups
+
+
+@njit(cache=True)
+def local_order(pos, unit_h, idx, radius_m, out):
+    """out[k] = |v_i + sum_j v_j| / (1 + n_i) over the agents j of idx within radius_m of
+    i = idx[k] (v unit headings); NaN for an agent with no neighbour that close. Spatial
+    hash of radius_m cells, each pair visited once."""
+    m = idx.shape[0]
+    for k in range(m):
+        out[k] = np.nan
+    if m == 0:
+        return
+    r2 = radius_m * radius_m
+    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
+    slot = np.full(pos.shape[0], -1, dtype=np.int64)
+    for k in range(m):
+        slot[idx[k]] = k
+    acc = np.zeros((m, 3))
+    count = np.zeros(m, dtype=np.int64)
+    buckets = np.empty(27, dtype=np.int64)
+    for k in range(m):
+        i = idx[k]
+        nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
+        for q in range(nbk):
+            b = buckets[q]
+            for s in range(start[b], start[b + 1]):
+                j = order[s]
+                if j <= i:
+                    continue
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                dz = pos[j, 2] - pos[i, 2]
+                if dx * dx + dy * dy + dz * dz < r2:
+                    kj = slot[j]
+                    count[k] += 1
+                    count[kj] += 1
+                    for c in range(3):
+                        acc[k, c] += unit_h[j, c]
+                        acc[kj, c] += unit_h[i, c]
+    for k in range(m):
+        if count[k] > 0:
+            i = idx[k]
+            x = acc[k, 0] + unit_h[i, 0]
+            y = acc[k, 1] + unit_h[i, 1]
+            z = acc[k, 2] + unit_h[i, 2]
+            out[k] = _norm3(x, y, z) / (1.0 + count[k])

@@ -6,7 +6,10 @@ import numpy as np
 
 from gcs.swarm import _kernels
 
-__all__ = ["centroid", "count_groups", "milling", "nearest_neighbour_distances", "polarisation"]
+__all__ = [
+    "autonomy_share", "centroid", "count_groups", "local_order", "milling", "nearest_neighbour_distances",
+    "polarisation",
+]
 
 
 def _active(n: int, active: np.ndarray | None) -> np.ndarray:
@@ -66,3 +69,42 @@ def count_groups(pos_ned: np.ndarray, active: np.ndarray | None, link_radius_m: 
         return int(len(idx))
     _, groups = _kernels.close_pairs(p, idx, float(link_radius_m), True)
     return int(groups)
+
+
+def autonomy_share(desired_ned: np.ndarray, alpha_u_ned: np.ndarray | None, active: np.ndarray | None) -> float:
+    """Mean over the active agents of |d_i| / (|d_i| + |alpha u_i|): 1 when the agents steer by
+    their own rules alone, toward 0 when the operator's term dominates d_i' = d_i + alpha u_i.
+
+    ``desired_ned`` is d_i on the scale the model adds the influence to (``StepResult``), and
+    ``alpha_u_ned`` what was added (None: nothing). An agent with d_i = alpha u_i = 0 counts
+    as autonomous (1). NaN when no agent is active.
+    """
+    d = np.asarray(desired_ned, dtype=float)
+    mask = _active(len(d), active)
+    if not mask.any():
+        return float("nan")
+    if alpha_u_ned is None:
+        return 1.0
+    dn = np.linalg.norm(d[mask], axis=1)
+    un = np.linalg.norm(np.asarray(alpha_u_ned, dtype=float)[mask], axis=1)
+    total = dn + un
+    share = np.divide(dn, total, out=np.ones_like(dn), where=total > 0)
+    return float(share.mean())
+
+
+def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None,
+                radius_m: float) -> np.ndarray:
+    """(n_active,) local polarisation: for each active agent, |v_i + sum_j v_j| / (1 + n_i)
+    over its n_i active neighbours closer than ``radius_m`` (every direction, no blind cone);
+    NaN for an agent with none. A cell list of ``radius_m`` cells: O(N) for a bounded density."""
+    p = _kernels.as_f64(pos_ned)
+    idx = np.flatnonzero(_active(len(p), active))
+    out = np.empty(len(idx))
+    if radius_m <= 0:
+        out[:] = np.nan
+        return out
+    h = _kernels.as_f64(heading_ned)
+    unit_h = np.empty_like(h)
+    _kernels.unit_rows(h, np.tile([1.0, 0.0, 0.0], (len(h), 1)) if len(h) else h, unit_h)
+    _kernels.local_order(p, unit_h, idx, float(radius_m), out)
+    return out

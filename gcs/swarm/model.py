@@ -100,11 +100,19 @@ def turn_toward(
 
 @dataclass(frozen=True, eq=False)
 class StepResult:
-    """One step: the new state, d_i (unit, before influence) and the direction steered to."""
+    """One step: the new state, d_i (before influence), the influence added, the direction steered to.
+
+    ``desired_ned`` is d_i on the scale the model adds the influence to (unit, or the
+    unnormalised sums of eqs. 1-4 with ``CouzinParams.normalise_desired`` False), and
+    ``alpha_u_ned`` is the alpha*u_i that was added to it (zeros when none was), so that
+    ``autonomy_share(desired_ned, alpha_u_ned, active)`` measures how much of d_i' is the
+    agent's own.
+    """
 
     state: SwarmState
-    desired_ned: np.ndarray  # (N,3) unit d_i from the social rules alone
+    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone
     steered_ned: np.ndarray  # (N,3) unit, after influence and obstacle avoidance
+    alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as added to d_i (zeros without influence)
 
 
 def step(
@@ -131,14 +139,16 @@ def step(
         u = np.asarray(u_ned, dtype=np.float64)
         if u.shape != pos.shape:
             raise ValueError(f"step: u_ned must have shape {pos.shape}, got {u.shape}")
-        influenced = desired + alpha * u
+        alpha_u = alpha * u
+        influenced = desired + alpha_u
     else:
+        alpha_u = np.zeros_like(desired)
         influenced = desired
     turn_m = turn_range_m(params.speed_m_s, params.turn_rate_deg_s)
     steered = avoid_obstacles(pos, head, influenced, env, act, turn_m=turn_m)
     new_head = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act)
     new_pos = pos + (params.speed_m_s * params.tau_s) * new_head * act[:, None]
-    for a in (desired, steered):
+    for a in (desired, steered, alpha_u):
         a.setflags(write=False)
     new_state = SwarmState(new_pos, new_head, act, state.t_s + params.tau_s)
-    return StepResult(new_state, desired, steered)
+    return StepResult(new_state, desired, steered, alpha_u)

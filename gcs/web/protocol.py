@@ -191,6 +191,7 @@ def frame_message(*, seq: int, snap: Any, fleet: Any, pair: ControllerPair | Non
         "metrics": {
             "p_group": None if snap is None else _num(snap.polarisation, 3),
             "m_group": None if snap is None else _num(snap.milling, 3),
+            "autonomy_share": None if snap is None else _num(snap.autonomy_share, 3),
             "min_separation_m": None if snap is None else _num(snap.min_separation_m, 2),
             "members": int(members.sum()),
         },

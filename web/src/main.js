@@ -117,6 +117,7 @@ function hud(f) {
   $("hud-B").textContent = f.tuning ? diag(f.tuning.B) : "–";
   $("hud-p").textContent = fmt(f.metrics.p_group, 2);
   $("hud-m").textContent = fmt(f.metrics.m_group, 2);
+  $("hud-autonomy").textContent = fmt(f.metrics.autonomy_share, 2);
   const l = f.link;
   const link = $("hud-link");
   link.textContent = `${l.ok}/${l.vehicles}${l.packet_loss_mean ? ` loss ${fmt(100 * l.packet_loss_mean, 0)}%` : ""}`;

@@ -39,7 +39,8 @@ class SwarmPanel(Vertical):
     def update_from(self, s: SwarmSummary, safety_events: int, unsafe_now: int, running: bool,
                     history: History, sparklines: bool = True) -> None:
         c = s.centroid_ned
-        text = (f"p_group {_f(s.p_group)}   m_group {_f(s.m_group)}   swarm {'on' if running else 'off'}\n"
+        text = (f"p_group {_f(s.p_group)}   m_group {_f(s.m_group)}   autonomy {_f(s.autonomy_share)}   "
+                f"swarm {'on' if running else 'off'}\n"
                 f"centroid N {_f(c[0], '.1f')} E {_f(c[1], '.1f')} D {_f(c[2], '.1f')} m\n"
                 f"OFFBOARD {s.n_offboard}/{s.n_vehicles}   members {s.n_members}   "
                 f"min sep {_f(s.min_separation_m)} m\n"

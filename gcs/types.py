@@ -100,6 +100,9 @@ class Tuning:
         return Tuning(**values)  # type: ignore[arg-type]
 
 
+NOISE_ORDERS = ("before_turn", "after_turn")
+
+
 @dataclass(frozen=True, slots=True)
 class CouzinParams:
     """Couzin et al. (2002) zonal model, as used by the seed paper's eqs. (1)-(4).
@@ -120,8 +123,15 @@ class CouzinParams:
     noise_sd_rad: float = 0.05
     tau_s: float = 0.1
     include_self_in_orientation: bool = True
+    # d_i scaled as Couzin 2002 (unit) or as the seed's eqs. (1)-(4) print it (the raw sums)
+    normalise_desired: bool = True
+    # angular noise on the desired direction before the turn limit (Couzin 2002) or on the
+    # heading after it ("after_turn", which can turn a step by more than theta*tau)
+    noise_order: str = "before_turn"
 
     def __post_init__(self) -> None:
+        if self.noise_order not in NOISE_ORDERS:
+            raise ValueError(f"CouzinParams.noise_order must be one of {NOISE_ORDERS}, got {self.noise_order!r}")
         checks = {
             "r_r": self.r_r > 0,
             "dr_o": self.dr_o >= 0,

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.types import CouzinParams, Environment, InfluenceSign, Tuning, Wall
+from gcs.types import NOISE_ORDERS, CouzinParams, Environment, InfluenceSign, Tuning, Wall
 
 __all__ = [
     "SCHEMA",
@@ -72,6 +72,8 @@ SCHEMA: dict[str, Key] = {
     "swarm.noise_sd": Key("float", 0.05, "s.d. of the wrapped Gaussian angular noise (rad)", _nonneg, ">= 0"),
     "swarm.tau": Key("float", 0.1, "time step τ (s)", lambda x: 0 < x <= 1, "in (0, 1]"),
     "swarm.include_self": Key("bool", True, "the focal agent's own heading is part of the orientation sum (Couzin 2002: j = 1..n_o)"),
+    "swarm.normalise_desired": Key("bool", True, "d_i as a unit vector (Couzin 2002) or the raw sums of the seed's eqs. 1-4, which grow with the neighbours and so weaken α·u in dense groups (docs/maths.md)"),
+    "swarm.noise_order": Key("str", "before_turn", "angular noise on the desired direction before the turn limit (Couzin 2002) or on the heading after it", choices=NOISE_ORDERS),
     # vehicles
     "vehicles.count": Key("int", 16, "number of agents / vehicles", lambda x: 1 <= x <= 100_000, "in [1, 100000]"),
     "vehicles.model": Key("str", "f450", "vehicle model on the sitl backend", choices=("f450", "point")),
@@ -303,6 +305,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
             fov_deg=values["swarm.fov_deg"], turn_rate_deg_s=values["swarm.turn_rate_deg_s"],
             speed_m_s=values["swarm.speed"], noise_sd_rad=values["swarm.noise_sd"], tau_s=values["swarm.tau"],
             include_self_in_orientation=values["swarm.include_self"],
+            normalise_desired=values["swarm.normalise_desired"], noise_order=values["swarm.noise_order"],
         )
     except ValueError as exc:
         raise _fail(source, "swarm", str(exc)) from exc

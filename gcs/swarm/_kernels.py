@@ -202,8 +202,10 @@ def _scan(sp, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
 
 
 @njit(cache=True)
-def _finish(i, acc, unit_h, include_self, out):
-    """Eq. (4): choose and combine the zone sums acc (12,) of agent i."""
+def _finish(i, acc, unit_h, include_self, normalise, out):
+    """Eq. (4): choose and combine the zone sums acc (12,) of agent i. ``normalise``: unit
+    d_i, with the two-zone case 0.5*(d_o/|d_o| + d_a/|d_a|) (Couzin 2002); otherwise the
+    sums as the seed prints them, 0.5*(d_o + d_a) in the two-zone case."""
     hx, hy, hz = unit_h[i, 0], unit_h[i, 1], unit_h[i, 2]
     n_r, n_o, n_a = acc[0], acc[1], acc[2]
     if n_r > 0:
@@ -215,7 +217,11 @@ def _finish(i, acc, unit_h, include_self, out):
             acc[8] += int(hz * _FIX)
         ox, oy, oz = acc[6] / _FIX, acc[7] / _FIX, acc[8] / _FIX
         ax, ay, az = acc[9] / _FIX, acc[10] / _FIX, acc[11] / _FIX
-        if n_o > 0 and n_a > 0:
+        if n_o > 0 and n_a > 0 and not normalise:
+            x = 0.5 * (ox + ax)
+            y = 0.5 * (oy + ay)
+            z = 0.5 * (oz + az)
+        elif n_o > 0 and n_a > 0:
             no = _norm3(ox, oy, oz)
             na = _norm3(ax, ay, az)
             x = y = z = 0.0
@@ -238,6 +244,8 @@ def _finish(i, acc, unit_h, include_self, out):
         x, y, z = hx, hy, hz
     n = _norm3(x, y, z)
     if n > _TINY:
+        if not normalise:
+            n = 1.0
         out[i, 0] = x / n
         out[i, 1] = y / n
         out[i, 2] = z / n
@@ -273,13 +281,13 @@ def _gather(pos, unit_h, order):
 
 
 @njit(cache=True)
-def _finish_all(order, acc, unit_h, include_self, out):
+def _finish_all(order, acc, unit_h, include_self, normalise, out):
     for t in range(order.shape[0]):
-        _finish(order[t], acc[t], unit_h, include_self, out)
+        _finish(order[t], acc[t], unit_h, include_self, normalise, out)
 
 
 @njit(cache=True)
-def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, out):
+def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -292,7 +300,7 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         ranges[0, 0] = t + 1
         ranges[0, 1] = m
         _scan(sp, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
-    _finish_all(idx, acc, unit_h, include_self, out)
+    _finish_all(idx, acc, unit_h, include_self, normalise, out)
 
 
 @njit(cache=True)
@@ -342,7 +350,7 @@ def dense_cells(pos, idx, cell_m, max_cells):
 
 
 @njit(cache=True)
-def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, out):
+def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -379,7 +387,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                         ranges[nr, 1] = s1
                         nr += 1
             _scan(sp, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
-        _finish_all(order, acc, unit_h, include_self, out)
+        _finish_all(order, acc, unit_h, include_self, normalise, out)
         return
     # a sparse, spread-out swarm: a spatial hash instead of a dense grid (rows in index order)
     cells, hstart, horder, mask = build_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9))
@@ -402,7 +410,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                 ranges[nr, 1] = hstart[b + 1]
                 nr += 1
         _scan(sp, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
-    _finish_all(horder, acc, unit_h, include_self, out)
+    _finish_all(horder, acc, unit_h, include_self, normalise, out)
 
 
 # ----------------------------------------------------------------------------- turning
@@ -426,8 +434,28 @@ def _perp_basis(x, y, z):
 
 
 @njit(cache=True)
-def turn(head, desired, active, max_turn, noise, noise_sd, out):
-    """Rotate toward desired by at most max_turn, then deflect by noise_sd*noise[i,0] rad."""
+def _deflect(x, y, z, a, n1, n2):
+    """The unit (x, y, z) rotated by angle a toward the direction n1*e1 + n2*e2 perpendicular
+    to it (the wrapped-Gaussian noise); unchanged when that direction is degenerate."""
+    ex, ey, ez, fx, fy, fz = _perp_basis(x, y, z)
+    wx = n1 * ex + n2 * fx
+    wy = n1 * ey + n2 * fy
+    wz = n1 * ez + n2 * fz
+    wn = _norm3(wx, wy, wz)
+    if wn > _TINY:
+        ca = math.cos(a)
+        sa = math.sin(a)
+        x = ca * x + sa * wx / wn
+        y = ca * y + sa * wy / wn
+        z = ca * z + sa * wz / wn
+    return x, y, z
+
+
+@njit(cache=True)
+def turn(head, desired, active, max_turn, noise, noise_sd, noise_first, out):
+    """Rotate toward desired by at most max_turn, with a deflection by noise_sd*noise[i,0] rad
+    applied to the desired direction before the turn (noise_first, Couzin 2002) or to the
+    heading after it. A zero or non-finite desired direction means the heading itself."""
     cmax = math.cos(max_turn)
     smax = math.sin(max_turn)
     use_noise = noise.shape[0] == head.shape[0] and noise_sd > 0.0
@@ -444,42 +472,33 @@ def turn(head, desired, active, max_turn, noise, noise_sd, out):
             continue
         dx, dy, dz = desired[i, 0], desired[i, 1], desired[i, 2]
         dn = _norm3(dx, dy, dz)
-        if not (dn > _TINY and math.isfinite(dn)):
-            nx, ny, nz = hx, hy, hz
-        else:
+        if dn > _TINY and math.isfinite(dn):
             dx /= dn
             dy /= dn
             dz /= dn
-            c = hx * dx + hy * dy + hz * dz
-            if c >= cmax:  # within reach this step
-                nx, ny, nz = dx, dy, dz
-            else:
-                ex = dx - c * hx
-                ey = dy - c * hy
-                ez = dz - c * hz
-                en = _norm3(ex, ey, ez)
-                if en > 1e-9:
-                    ex /= en
-                    ey /= en
-                    ez /= en
-                else:  # desired exactly behind: turn about a fixed perpendicular
-                    ex, ey, ez, _, _, _ = _perp_basis(hx, hy, hz)
-                nx = cmax * hx + smax * ex
-                ny = cmax * hy + smax * ey
-                nz = cmax * hz + smax * ez
-        if use_noise:
-            a = noise_sd * noise[i, 0]
-            ex, ey, ez, fx, fy, fz = _perp_basis(nx, ny, nz)
-            wx = noise[i, 1] * ex + noise[i, 2] * fx
-            wy = noise[i, 1] * ey + noise[i, 2] * fy
-            wz = noise[i, 1] * ez + noise[i, 2] * fz
-            wn = _norm3(wx, wy, wz)
-            if wn > _TINY:
-                ca = math.cos(a)
-                sa = math.sin(a)
-                nx = ca * nx + sa * wx / wn
-                ny = ca * ny + sa * wy / wn
-                nz = ca * nz + sa * wz / wn
+        else:
+            dx, dy, dz = hx, hy, hz
+        if use_noise and noise_first:
+            dx, dy, dz = _deflect(dx, dy, dz, noise_sd * noise[i, 0], noise[i, 1], noise[i, 2])
+        c = hx * dx + hy * dy + hz * dz
+        if c >= cmax:  # within reach this step
+            nx, ny, nz = dx, dy, dz
+        else:
+            ex = dx - c * hx
+            ey = dy - c * hy
+            ez = dz - c * hz
+            en = _norm3(ex, ey, ez)
+            if en > 1e-9:
+                ex /= en
+                ey /= en
+                ez /= en
+            else:  # desired exactly behind: turn about a fixed perpendicular
+                ex, ey, ez, _, _, _ = _perp_basis(hx, hy, hz)
+            nx = cmax * hx + smax * ex
+            ny = cmax * hy + smax * ey
+            nz = cmax * hz + smax * ez
+        if use_noise and not noise_first:
+            nx, ny, nz = _deflect(nx, ny, nz, noise_sd * noise[i, 0], noise[i, 1], noise[i, 2])
         n = _norm3(nx, ny, nz)
         out[i, 0] = nx / n
         out[i, 1] = ny / n

@@ -13,7 +13,7 @@ import numpy as np
 
 from gcs.swarm import _kernels
 from gcs.swarm.obstacles import avoid_obstacles, turn_range_m
-from gcs.types import CouzinParams, Environment, SwarmState
+from gcs.types import NOISE_ORDERS, CouzinParams, Environment, SwarmState
 
 __all__ = ["ALLPAIRS_MAX_N", "StepResult", "couzin_directions", "step", "turn_toward"]
 
@@ -36,7 +36,11 @@ def couzin_directions(
     params: CouzinParams,
     method: str = "auto",
 ) -> np.ndarray:
-    """(N,3) unit desired directions d_i(t+tau), the seed's eq. (4) over eqs. (1)-(3).
+    """(N,3) desired directions d_i(t+tau), the seed's eq. (4) over eqs. (1)-(3).
+
+    Unit vectors with ``params.normalise_desired`` (Couzin 2002); otherwise the sums as the
+    seed prints them, whose length grows with the number of neighbours (the previous heading,
+    when it is kept, is unit either way).
 
     Repulsion (distance < r_r) overrides everything; otherwise orientation alone, attraction
     alone, or 0.5*(d_o/|d_o| + d_a/|d_a|); the previous heading when nothing is seen (or the
@@ -56,7 +60,7 @@ def couzin_directions(
     see_all = params.fov_deg >= 360.0
     cos_half = math.cos(math.radians(params.fov_deg) / 2.0)
     args = (pos, head, act, params.r_r**2, params.r_o**2, params.r_a**2, cos_half, see_all,
-            bool(params.include_self_in_orientation), out)
+            bool(params.include_self_in_orientation), bool(params.normalise_desired), out)
     if method == "allpairs":
         _kernels.couzin_allpairs(*args)
     elif method == "celllist":
@@ -73,17 +77,22 @@ def turn_toward(
     noise_sd_rad: float,
     rng: np.random.Generator | None,
     active: np.ndarray | None = None,
+    noise_order: str = "before_turn",
 ) -> np.ndarray:
     """(N,3) unit headings: each turned toward its desired direction by at most max_turn_rad.
 
     The turn is in the plane of heading and desired (a desired direction exactly behind turns
-    about a fixed perpendicular; a zero or non-finite desired direction keeps the heading).
-    Then angular noise: a deflection by angle ~ N(0, noise_sd_rad) toward a uniformly random
-    direction perpendicular to the heading (a rotation about a random perpendicular axis),
-    which is the spherically wrapped Gaussian of Couzin et al. (2002). The generator draws one
+    about a fixed perpendicular; a zero or non-finite desired direction means the heading).
+    Angular noise is a deflection by angle ~ N(0, noise_sd_rad) toward a uniformly random
+    perpendicular direction (a rotation about a random perpendicular axis), the spherically
+    wrapped Gaussian of Couzin et al. (2002). ``noise_order = "before_turn"`` (Couzin 2002)
+    deflects the desired direction and then limits the turn, so no step turns more than
+    max_turn_rad; ``"after_turn"`` deflects the turned heading. The generator draws one
     (N,3) standard-normal block per call when noise_sd_rad > 0 and nothing otherwise.
     Inactive rows keep their heading (the noise block is drawn for all rows regardless).
     """
+    if noise_order not in NOISE_ORDERS:
+        raise ValueError(f"turn_toward noise_order must be one of {NOISE_ORDERS}, got {noise_order!r}")
     head = _f64(heading_ned)
     desired = _f64(desired_ned)
     n = head.shape[0]
@@ -94,7 +103,8 @@ def turn_toward(
     else:
         noise = _NO_NOISE
     out = np.empty((n, 3))
-    _kernels.turn(head, desired, _mask(active, n), float(max_turn_rad), noise, float(noise_sd_rad), out)
+    _kernels.turn(head, desired, _mask(active, n), float(max_turn_rad), noise, float(noise_sd_rad),
+                  noise_order == "before_turn", out)
     return out
 
 
@@ -146,7 +156,7 @@ def step(
         influenced = desired
     turn_m = turn_range_m(params.speed_m_s, params.turn_rate_deg_s)
     steered = avoid_obstacles(pos, head, influenced, env, act, turn_m=turn_m)
-    new_head = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act)
+    new_head = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act, params.noise_order)
     new_pos = pos + (params.speed_m_s * params.tau_s) * new_head * act[:, None]
     for a in (desired, steered, alpha_u):
         a.setflags(write=False)

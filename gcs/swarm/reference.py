@@ -52,13 +52,13 @@ def couzin_directions_numpy(
         if params.include_self_in_orientation:
             d_o = d_o + H[rows] * (n_o > 0)[:, None]
         d_a = np.einsum("bm,bmk->bk", att.astype(float), U)
-        both = 0.5 * (_unit(d_o)[0] + _unit(d_a)[0])
+        both = 0.5 * (_unit(d_o)[0] + _unit(d_a)[0]) if params.normalise_desired else 0.5 * (d_o + d_a)
         d = np.where((n_r > 0)[:, None], d_r,
             np.where(((n_o > 0) & (n_a > 0))[:, None], both,
             np.where((n_o > 0)[:, None], d_o,
             np.where((n_a > 0)[:, None], d_a, H[rows]))))
-        d, ok = _unit(d)
-        out[idx[rows]] = np.where(ok[:, None], d, H[rows])
+        u, ok = _unit(d)
+        out[idx[rows]] = np.where(ok[:, None], u if params.normalise_desired else d, H[rows])
     return out
 
 

@@ -52,7 +52,7 @@ def test_noise_deflects_by_a_gaussian_angle_in_a_uniform_direction():
     rng = np.random.default_rng(7)
     n, sd = 20000, 0.05
     h = np.tile(unit := np.array([0.3, -0.4, 0.866]) / np.linalg.norm([0.3, -0.4, 0.866]), (n, 1))
-    out = turn_toward(h, h, 0.1, sd, rng)
+    out = turn_toward(h, h, 0.1, sd, rng, noise_order="after_turn")
     np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
     a = angle(h, out)
     assert abs(a.mean() - sd * math.sqrt(2 / math.pi)) < 0.002  # mean of |N(0, sd)|
@@ -128,3 +128,46 @@ def test_inactive_agents_stay_put_and_are_ignored():
 def test_wrong_u_shape_is_rejected():
     with pytest.raises(ValueError, match="u_ned"):
         step(swarm(5), CouzinParams(), Environment(), np.random.default_rng(0), u_ned=np.zeros((4, 3)), alpha=1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(h=finite3, d=finite3, max_turn=st.floats(0.01, 1.0), sd=st.floats(0.0, 2.0), seed=st.integers(0, 2**32 - 1))
+def test_noise_before_the_turn_never_turns_a_step_more_than_the_limit(h, d, max_turn, sd, seed):
+    """Couzin 2002's order: the desired direction is deflected, then the turn is limited."""
+    h = h + np.where(np.linalg.norm(h, axis=1, keepdims=True) < 1e-3, 1.0, 0.0)
+    out = turn_toward(h, d, max_turn, sd, np.random.default_rng(seed), noise_order="before_turn")
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+    assert (angle(h, out) <= max_turn + 1e-9).all()
+
+
+def test_noise_after_the_turn_overshoots_the_limit_and_before_does_not():
+    """Agents at the turn limit (desired 90 deg away): after the turn, the noise adds to it."""
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    n, mt, sd = 20000, 0.07, 0.05
+    h, d = np.tile(N, (n, 1)), np.tile(E, (n, 1))
+    after = angle(h, turn_toward(h, d, mt, sd, rng_a, noise_order="after_turn"))
+    before = angle(h, turn_toward(h, d, mt, sd, rng_b, noise_order="before_turn"))
+    assert (after > mt + 1e-9).mean() > 0.4
+    assert before.max() <= mt + 1e-9
+    np.testing.assert_allclose(before, mt, atol=1e-9)  # a 90 deg +- noise target is still out of reach
+    with pytest.raises(ValueError, match="noise_order"):
+        turn_toward(h, d, mt, sd, rng_a, noise_order="sideways")
+    with pytest.raises(ValueError, match="noise_order"):
+        CouzinParams(noise_order="sideways")
+
+
+def test_noise_before_the_turn_on_a_desired_direction_within_reach_is_the_gaussian():
+    rng = np.random.default_rng(7)
+    n, sd = 20000, 0.05
+    h = np.tile(N, (n, 1))
+    a = angle(h, turn_toward(h, h, 1.0, sd, rng))  # limit far above the noise: nothing clipped
+    assert abs(math.sqrt((a**2).mean()) - sd) < 0.002
+
+
+def test_step_uses_the_noise_order_of_its_params():
+    s0 = swarm()
+    for order in ("before_turn", "after_turn"):
+        p = CouzinParams(noise_sd_rad=0.2, noise_order=order)
+        r = step(s0, p, Environment(), np.random.default_rng(0))
+        turned = angle(s0.heading_ned, r.state.heading_ned)
+        assert (turned <= p.max_turn_rad + 1e-9).all() == (order == "before_turn")

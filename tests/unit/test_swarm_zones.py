@@ -120,7 +120,7 @@ def test_kernels_match_the_plain_numpy_reference(seed):
     head = rng.normal(size=(n, 3))
     active = rng.random(n) < 0.9
     params = CouzinParams(dr_o=float(seed), dr_a=3.0 + 2.0 * seed, fov_deg=[270.0, 360.0, 200.0][seed % 3],
-                          include_self_in_orientation=bool(seed % 2))
+                          include_self_in_orientation=bool(seed % 2), normalise_desired=seed % 3 != 1)
     ref = couzin_directions_numpy(pos, head, active, params)
     for method in METHODS:
         np.testing.assert_allclose(couzin_directions(pos, head, active, params, method), ref, atol=1e-8)
@@ -135,9 +135,10 @@ def test_kernels_match_the_plain_numpy_reference(seed):
     dr_a=st.floats(0.0, 10.0),
     fov=st.sampled_from([90.0, 270.0, 359.0, 360.0]),
     include_self=st.booleans(),
+    normalise=st.booleans(),
     seed=st.integers(0, 2**32 - 1),
 )
-def test_allpairs_and_celllist_are_bit_identical(n, scale, r_r, dr_o, dr_a, fov, include_self, seed):
+def test_allpairs_and_celllist_are_bit_identical(n, scale, r_r, dr_o, dr_a, fov, include_self, normalise, seed):
     rng = np.random.default_rng(seed)
     pos = rng.normal(size=(n, 3)) * scale
     if n > 3:
@@ -145,11 +146,13 @@ def test_allpairs_and_celllist_are_bit_identical(n, scale, r_r, dr_o, dr_a, fov,
         pos[2] = pos[0] + [r_r, 0, 0]  # exactly on a zone boundary
     head = rng.normal(size=(n, 3))
     active = rng.random(n) < 0.85
-    params = CouzinParams(r_r=r_r, dr_o=dr_o, dr_a=dr_a, fov_deg=fov, include_self_in_orientation=include_self)
+    params = CouzinParams(r_r=r_r, dr_o=dr_o, dr_a=dr_a, fov_deg=fov, include_self_in_orientation=include_self,
+                          normalise_desired=normalise)
     a = couzin_directions(pos, head, active, params, "allpairs")
     b = couzin_directions(pos, head, active, params, "celllist")
     assert np.array_equal(a, b)
-    assert np.allclose(np.linalg.norm(a, axis=1), 1.0) if n else a.shape == (0, 3)
+    if normalise:
+        assert np.allclose(np.linalg.norm(a, axis=1), 1.0) if n else a.shape == (0, 3)
 
 
 def test_auto_switches_search_at_the_threshold_without_changing_the_result():
@@ -162,3 +165,31 @@ def test_auto_switches_search_at_the_threshold_without_changing_the_result():
         auto = couzin_directions(pos, head, None, P)
         assert np.array_equal(auto, couzin_directions(pos, head, None, P, "allpairs"))
         assert np.array_equal(auto, couzin_directions(pos, head, None, P, "celllist"))
+
+
+def test_unnormalised_desired_is_the_seeds_raw_sums():
+    """normalise_desired=False: d_r = -sum x_ij, d_o = sum v_j, 0.5 (d_o + d_a): lengths grow
+    with the neighbours; the same directions as the normalised model in the one-zone cases."""
+    raw = CouzinParams(r_r=1.0, dr_o=2.0, dr_a=10.0, fov_deg=360.0, normalise_desired=False)
+    unit = CouzinParams(r_r=1.0, dr_o=2.0, dr_a=10.0, fov_deg=360.0)
+    # agent 0 with three repulsion neighbours straight north, all at 0.5 m: d_r = -3 N
+    pos = [[0, 0, 0], [0.5, 0, 0], [0.5, 0, 1e-9], [0.5, 1e-9, 0]]
+    head = [N, E, E, E]
+    for method in METHODS:
+        d = couzin_directions(np.array(pos, float), np.array(head, float), None, raw, method)
+        np.testing.assert_allclose(d[0], [-3.0, 0, 0], atol=1e-6)
+    # orientation only (two neighbours 2 m east heading east) with the own heading (north)
+    pos = [[0, 0, 0], [0, 2.0, 0], [0, 2.0, 0.5]]
+    head = [N, E, E]
+    d = couzin_directions(np.array(pos, float), np.array(head, float), None, raw)
+    np.testing.assert_allclose(d[0], [1.0, 2.0, 0.0], atol=1e-9)
+    du = couzin_directions(np.array(pos, float), np.array(head, float), None, unit)
+    np.testing.assert_allclose(du[0], np.array([1.0, 2.0, 0.0]) / np.sqrt(5), atol=1e-9)
+    # orientation (one at 2 m east, heading east) and attraction (one at 8 m north): 0.5 (d_o + d_a)
+    pos = [[0, 0, 0], [0, 2.0, 0], [8.0, 0, 0]]
+    head = [N, E, D]
+    d = couzin_directions(np.array(pos, float), np.array(head, float), None, raw)
+    np.testing.assert_allclose(d[0], 0.5 * (np.array([1.0, 1.0, 0]) + np.array([1.0, 0, 0])), atol=1e-9)
+    # nobody seen: the (unit) heading either way
+    d = couzin_directions(np.array([[0, 0, 0], [100.0, 0, 0]]), np.array([[0, 3.0, 4.0], N]), None, raw)
+    np.testing.assert_allclose(d[0], [0, 0.6, 0.8], atol=1e-12)

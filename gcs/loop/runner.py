@@ -21,6 +21,7 @@ import numpy as np
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.loop.report_age import ReportAges
+from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
@@ -69,6 +70,7 @@ class LoopSnapshot:
     tick_compute_s: float  # wall time spent in this tick
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
     excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
+    preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
 
 
 class SwarmLoop:
@@ -93,6 +95,7 @@ class SwarmLoop:
         self._snapshot: LoopSnapshot | None = None
         self._new_snapshot = asyncio.Event()
         self._event_cursor = 0
+        self.preflight: PreflightReport | None = None
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
@@ -286,7 +289,7 @@ class SwarmLoop:
             autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
             left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
-            excluded=tuple(sorted(self._excluded)),
+            excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
         )
         if self._log is not None:
             self._log.write(

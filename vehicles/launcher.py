@@ -12,14 +12,17 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import logging
 import math
 import os
 import signal
 import sys
 
 from px4_contract import DEFAULT_HOME, PARAMS_BY_NAME, Home
+from px4_contract.lockstep import parse_address
 
 STOP_GRACE_S = 5.0
+log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stream rates: lean defaults (cheap at scale) or PX4's own")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="override a PX4 parameter on every vehicle (repeatable)")
+    parser.add_argument("--lockstep", default=None, metavar="HOST:PORT",
+                        help="step only as far as the GCS's lockstep clock there grants "
+                             "(own clock at --speed-factor until it does, and again if it goes quiet)")
 
 
 def _bad(message: str) -> int:
@@ -54,7 +60,7 @@ def worker_configs(args: argparse.Namespace, home: Home, params: dict) -> list[d
         "home": [home.lat_deg, home.lon_deg, home.alt_amsl_m], "spacing_m": args.spacing,
         "unique_ports": args.unique_ports, "port_offset": args.port_offset,
         "signing_key_file": os.path.abspath(args.signing_key) if args.signing_key else None, "params": params,
-        "telemetry": args.telemetry,
+        "telemetry": args.telemetry, "lockstep": getattr(args, "lockstep_addr", None),
     } for group in groups]
 
 
@@ -76,6 +82,12 @@ def run(args: argparse.Namespace) -> int:
             return _bad(f"--signing-key {args.signing_key}: cannot read ({exc.strerror})")
         if size != 32:
             return _bad(f"--signing-key {args.signing_key}: expected exactly 32 bytes, got {size}")
+    args.lockstep_addr = None
+    if args.lockstep:
+        try:
+            args.lockstep_addr = list(parse_address(args.lockstep))
+        except ValueError as exc:
+            return _bad(f"--lockstep: {exc}")
     params: dict[str, float] = {}
     for item in args.param:
         name, _, value = item.partition("=")
@@ -112,6 +124,7 @@ async def supervise(configs: list[dict], count: int) -> int:
         done, _ = await asyncio.wait([ready_task, stop_task, *exits], return_when=asyncio.FIRST_COMPLETED)
         if ready_task in done and all(ready_task.result()):
             print(f"ready: {count} vehicles", flush=True)
+            log.info("ready: %d vehicles in %d processes", count, len(children))
             # after "ready" a vehicle process may die or be killed alone (a lost vehicle, on
             # purpose): say so on stderr and keep the others flying
             pending = set(exits)

@@ -20,6 +20,8 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.loop.report_age import ReportAges
+from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
@@ -66,7 +68,9 @@ class LoopSnapshot:
     left: tuple[int, ...]  # sysids in the swarm set but not members this tick (lost / out of OFFBOARD)
     events: tuple[LinkEvent | LoopEvent, ...]  # new since the previous snapshot
     tick_compute_s: float  # wall time spent in this tick
+    autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
     excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
+    preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
 
 
 class SwarmLoop:
@@ -83,6 +87,7 @@ class SwarmLoop:
         self._excluded: set[int] = set()  # out of the swarm by the operator's word, until ``include``
         self._members_prev: set[int] = set()
         self._heading: dict[int, np.ndarray] = {}
+        self._report_ages = ReportAges()  # dead reckoning under loss (gcs/loop/report_age.py)
         self._yaw: dict[int, float] = {}
         self._tick = 0
         self._running = False
@@ -90,6 +95,7 @@ class SwarmLoop:
         self._snapshot: LoopSnapshot | None = None
         self._new_snapshot = asyncio.Event()
         self._event_cursor = 0
+        self.preflight: PreflightReport | None = None
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
@@ -221,6 +227,7 @@ class SwarmLoop:
         eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
         members = in_set & eligible
         present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
+        report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
         member_ids = {int(s) for s, m in zip(sysids, members, strict=True) if m}
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
         joining = [k for k, s in enumerate(sysids) if int(s) not in self._heading]
@@ -249,7 +256,8 @@ class SwarmLoop:
         if members.any():
             out = compute_tick(TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair,
                                          self.tuning, self.params, self.environment, self.config.safety, t_s,
-                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s),
+                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s,
+                                         report_age_s=report_age, loss=fleet.packet_loss),
                                self.rng)
             for k in np.flatnonzero(members):
                 s = int(sysids[k])
@@ -277,10 +285,11 @@ class SwarmLoop:
             tuning=self.tuning, params=self.params, heading_ned=head_out,
             u_ned=out.u_ned if out is not None else np.zeros((n, 3)),
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
-            polarisation=p_group, milling=m_group, min_separation_m=float(nn.min()) if nn.size else math.inf,
+            polarisation=p_group, milling=m_group,
+            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
             left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
-            excluded=tuple(sorted(self._excluded)),
+            excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
         )
         if self._log is not None:
             self._log.write(
@@ -289,7 +298,7 @@ class SwarmLoop:
                 vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else yaw,
                 events=[{"t_s": round(e.t_s, 4), "sysid": e.sysid, "kind": str(e.kind), "detail": e.detail}
                         for e in snap.events],
-                extra={"p_group": p_group, "m_group": m_group,
+                extra={"p_group": p_group, "m_group": m_group, "autonomy_share": snap.autonomy_share,
                        "pos_ned": np.round(np.nan_to_num(fleet.pos_ned), 3).tolist(),
                        "vel_ned": np.round(np.nan_to_num(fleet.vel_ned), 3).tolist()})
         self._tick += 1

@@ -4,7 +4,8 @@
     u        = influence_field(pos, vel, pair, tuning)               (gcs.influence)
     heading' = swarm.step(SwarmState(pos, heading, members), ...)     (gcs.swarm, Couzin + u)
     v_cmd    = speed * heading'
-    v_sp     = apply_safety(pos, v_cmd, ...)                          (gcs.safety)
+    v_sp     = apply_safety(pos, v_cmd, ...)                          (gcs.safety; reports
+               dead-reckoned by their age, separation widened by the measured loss)
     yaw_sp   = atan2(v_sp east, v_sp north), turned from the last yaw by at most
                ``yaw_rate_max_rad_s * dt`` (kept when v_sp is nearly vertical: a heading that is
                mostly up or down has a meaningless, jumpy horizontal direction)
@@ -42,13 +43,17 @@ class TickInput:
     t_s: float
     dt_s: float = 0.1  # time since the last tick (for the yaw-rate limit)
     yaw_rate_max_rad_s: float = 1.5708  # 90 deg/s
+    report_age_s: np.ndarray | None = None  # (N,) age of each position report (safety dead-reckons it)
+    loss: np.ndarray | None = None  # (N,) measured link loss (safety widens the separation with it)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class TickOutput:
     heading_ned: np.ndarray  # (N,3) new model headings
     u_ned: np.ndarray  # (N,3) influence (zeros without a pair)
-    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone
+    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone (on the model's scale)
+    alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as the model added it to d_i (zeros without influence)
+    autonomy_share: float  # mean over members of |d_i| / (|d_i| + |alpha u_i|) (gcs.swarm.autonomy_share)
     steered_ned: np.ndarray  # (N,3) after influence and obstacles
     vel_cmd_ned: np.ndarray  # (N,3) before safety
     vel_sp_ned: np.ndarray  # (N,3) after safety (zeros for non-members)
@@ -89,11 +94,14 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
         new_heading = np.array(result.state.heading_ned)
         desired = np.array(result.desired_ned)
         steered = np.array(result.steered_ned)
+        alpha_u = np.array(result.alpha_u_ned)
+        autonomy = swarm.autonomy_share(desired, alpha_u, members)
     else:
         new_heading, desired, steered = heading, np.zeros((n, 3)), np.zeros((n, 3))
+        alpha_u, autonomy = np.zeros((n, 3)), float("nan")
     vel_cmd = np.where(members[:, None], new_heading * inp.params.speed_m_s, 0.0)
     safe = apply_safety(pos, vel_cmd, inp.environment, inp.safety, commanded=members, present=inp.present,
-                        vel_meas_ned=vel)
+                        vel_meas_ned=vel, report_age_s=inp.report_age_s, loss=inp.loss)
     vel_sp = np.where(members[:, None], safe.vel_ned, 0.0)
     horiz = np.hypot(vel_sp[:, 0], vel_sp[:, 1])
     yaw_prev = np.nan_to_num(np.asarray(inp.yaw_rad, dtype=float))
@@ -101,4 +109,4 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
     step = (want - yaw_prev + np.pi) % (2 * np.pi) - np.pi  # shortest way round
     max_step = inp.yaw_rate_max_rad_s * inp.dt_s
     yaw = (yaw_prev + np.clip(step, -max_step, max_step) + np.pi) % (2 * np.pi) - np.pi
-    return TickOutput(new_heading, u, desired, steered, vel_cmd, vel_sp, yaw, safe)
+    return TickOutput(new_heading, u, desired, alpha_u, autonomy, steered, vel_cmd, vel_sp, yaw, safe)

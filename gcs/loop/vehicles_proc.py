@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import os
 import signal
 import sys
@@ -17,6 +18,9 @@ from pathlib import Path
 from typing import Self
 
 __all__ = ["VehicleLaunchError", "VehicleSpec", "VehiclesProcess"]
+
+log = logging.getLogger(__name__)
+_CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
 
 class VehicleLaunchError(RuntimeError):
@@ -34,6 +38,7 @@ class VehicleSpec:
     processes: int | None = None
     signing_key_file: Path | None = None
     params: tuple[tuple[str, float], ...] = ()
+    lockstep: tuple[str, int] | None = None  # a LockstepClock's address: the vehicles step only as it grants
 
     def argv(self) -> list[str]:
         args = [sys.executable, "-m", "gcs.cli", "vehicles", "--count", str(self.count), "--model", self.model,
@@ -47,6 +52,8 @@ class VehicleSpec:
             args += ["--signing-key", str(self.signing_key_file)]
         for name, value in self.params:
             args += ["--param", f"{name}={value}"]
+        if self.lockstep is not None:
+            args += ["--lockstep", f"{self.lockstep[0]}:{self.lockstep[1]}"]
         return args
 
 
@@ -86,8 +93,11 @@ class VehiclesProcess:
                                      f"({' '.join(self.spec.argv()[2:])}){self._stderr_tail()}") from None
         if not line.startswith(b"ready"):
             code = await self._finish()
+            log.error("vehicles exited with status %s before ready", code)
             raise VehicleLaunchError(f"vehicles exited with status {code} before ready "
                                      f"({' '.join(self.spec.argv()[2:])}){self._stderr_tail()}")
+        log.info("vehicles process %d: %s (%d %s, port offset %d)", self.proc.pid, line.decode().strip(),
+                 self.spec.count, self.spec.model, self.spec.port_offset)
 
     def _stderr_tail(self) -> str:
         if self.stderr_path is not None and self.stderr_path.exists():
@@ -102,6 +112,31 @@ class VehiclesProcess:
             async with asyncio.timeout(10.0):
                 return await self.proc.wait()
         return self.proc.returncode
+
+    def cpu_s(self) -> float:
+        """CPU seconds (user + system) used so far by the launcher and every process under it
+        (Linux /proc; 0.0 where that is not readable)."""
+        if self.proc is None:
+            return 0.0
+        stats: dict[int, tuple[int, float]] = {}
+        with contextlib.suppress(OSError):
+            for entry in os.listdir("/proc"):
+                if entry.isdigit():
+                    try:
+                        with open(f"/proc/{entry}/stat", encoding="ascii", errors="replace") as fh:
+                            fields = fh.read().rsplit(")", 1)[1].split()
+                    except OSError:
+                        continue
+                    stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / _CLK_TCK)
+        tree, total, todo = set(), 0.0, [self.proc.pid]
+        while todo:
+            pid = todo.pop()
+            if pid in tree or pid not in stats:
+                continue
+            tree.add(pid)
+            total += stats[pid][1]
+            todo.extend(p for p, (ppid, _) in stats.items() if ppid == pid)
+        return total
 
     @property
     def running(self) -> bool:
@@ -119,6 +154,8 @@ class VehiclesProcess:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(proc.pid, signal.SIGKILL)
                 await proc.wait()
+        if proc is not None:
+            log.info("vehicles process %d: stopped, status %s", proc.pid, proc.returncode)
         # the launcher's workers run in sessions of their own: SIGTERM makes the launcher stop them;
         # after a SIGKILL they see their stdin close and exit by themselves
         if self._stderr_file is not None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from px4_contract import PARAMS_BY_NAME, DllAction, FlightMode, GeofenceAction, OffboardLossAction
-from vehicles import geofence
+import vehicles.geofence as geofence
 from vehicles.backend import MotorState
 from vehicles.mav_enums import LandedState, MavResult
 from vehicles.mission_exec import Leg, LegKind, MissionRun, Orbit, orbit_setpoint

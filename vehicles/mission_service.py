@@ -10,12 +10,12 @@ The surface owns one ``MissionService`` and calls ``handle`` for the mission mes
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract.mavlink_enums import MavCmd, MavMissionResult, MavMissionType, MavResult
-from vehicles import geofence
+import vehicles.geofence as geofence
 from vehicles.mission_exec import GLOBAL_FRAMES, check_global, check_mission_item, legs_from_items, make_orbit
 from vehicles.mission_exec import ORBIT_DEFAULT_SPEED_M_S, ORBIT_RADIUS_MIN_M, MissionRun
 from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCount, OutItem, OutRequest, OutText,
@@ -23,7 +23,7 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
 
 if TYPE_CHECKING:
     from vehicles.link import MavLink
-    from vehicles.surface import VehicleSurface
+    from vehicles.commander import Commander
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -64,8 +64,24 @@ def check_plan(mission_type: MavMissionType, items) -> MavMissionResult:
     return MavMissionResult.ACCEPTED
 
 
+class MissionHost(Protocol):
+    """What the service needs of the vehicle it serves (``vehicles.surface.VehicleSurface``
+    provides it; a Protocol, so the surface and this module do not import each other)."""
+
+    slot: int
+    sysid: int
+    commander: Commander
+    fleet: Any  # has ``counters[slot].not_for_us``
+
+    @property
+    def t(self) -> float: ...
+    def pos(self) -> Any: ...
+    def yaw(self) -> float: ...
+    def links(self) -> list[MavLink]: ...
+
+
 class MissionService:
-    def __init__(self, surface: VehicleSurface) -> None:
+    def __init__(self, surface: MissionHost) -> None:
         self.v = surface
         self.server = MissionServer(check_item, check_plan)
         self._link: MavLink | None = None  # the link of the transfer in progress

@@ -65,7 +65,7 @@ def ack_text(row: ActionRow) -> str:
     """One vehicle's result as the grid and the actions panel print it: ``accepted``,
     ``denied``, ``timeout (3 tries)``, ``not sent``..."""
     if row.ok:
-        return "confirmed" if row.outcome == "confirmed" else "accepted"
+        return row.outcome.replace("_", " ")  # accepted, confirmed (by HEARTBEAT or state), overridden
     if row.outcome == "rejected":
         return _SHORT.get(row.detail.strip(), row.detail.strip().lower() or "rejected")
     if row.outcome == "timeout":

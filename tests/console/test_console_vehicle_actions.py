@@ -297,3 +297,24 @@ def test_docs_keys_table_is_current() -> None:
     text = (ROOT / "docs" / "console.md").read_text()
     embedded = text.split(BEGIN, 1)[1].split(END, 1)[0].strip()
     assert embedded == keys_table(), "docs/console.md is stale: regenerate with python -m gcs.console.keys_doc"
+
+
+@pytest.mark.parametrize(("row", "text"), [
+    (ActionRow(1, True, "accepted", "", 1), "accepted"),
+    (ActionRow(1, True, "confirmed", "", 1), "confirmed"),
+    (ActionRow(1, False, "rejected", "DENIED", 1), "denied"),
+    (ActionRow(1, False, "rejected", "TEMPORARILY_REJECTED", 1), "temp. rejected"),
+    (ActionRow(1, False, "timeout", "", 3), "timeout (3 tries)"),
+    (ActionRow(1, False, "not_sent", "lost", 0), "not sent"),
+    (ActionRow(1, False, "preflight", "NAV_DLL_ACT 0", 0), "preflight"),
+])
+def test_ack_text(row: ActionRow, text: str) -> None:
+    from gcs.console.verbs import ack_text
+    assert ack_text(row) == text
+
+
+def test_typed_kill_words() -> None:
+    from gcs.console.verbs import is_typed_kill
+    assert is_typed_kill("KILL", None) and not is_typed_kill("kill", None)  # the fleet: the word, as shown
+    assert is_typed_kill(" 7 ", 7) and is_typed_kill("KiLL", 7)
+    assert not is_typed_kill("17", 7) and not is_typed_kill("", 7) and not is_typed_kill("kil", 7)

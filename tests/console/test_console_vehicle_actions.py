@@ -84,6 +84,21 @@ async def test_selection_by_keys_and_mouse_follows_the_vehicle_not_the_row() -> 
         assert "sysid 3" in str(grid.border_subtitle)
 
 
+async def test_selection_scrolls_into_view_and_a_click_on_a_scrolled_grid_picks_its_row() -> None:
+    from textual.containers import VerticalScroll
+
+    port = FakePort(make_snapshot(make_fleet(64)))
+    app = make_console(port)
+    async with app.run_test(size=(160, 50)) as pilot:
+        grid = await _started(app, pilot)
+        await pilot.press("k")  # from no selection: the last row, scrolled into view
+        scroll = grid.query_one(VerticalScroll)
+        await wait_for(pilot, lambda: scroll.scroll_y > 0, what="scrolled")
+        assert grid.selected == 64 and scroll.scroll_y + scroll.size.height >= 64
+        await pilot.click(scroll, offset=(6, 0))  # the first row on screen
+        assert grid.selected == int(scroll.scroll_y) + 1
+
+
 @pytest.mark.parametrize(("key", "verb", "shown"), [
     ("l", "land_all", "land ✓ accepted"),
     ("h", "hold_all", "hold ✗ denied"),

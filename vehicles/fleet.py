@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -26,8 +27,11 @@ from vehicles.commander import Params
 from vehicles._kernels import control_step, yaw_command
 from vehicles.control import ControlGains, ControlState
 from vehicles.geo import EARTH_RADIUS_M
+from px4_contract.lockstep import VEHICLE_WAIT_WALL_S
 from vehicles.link import DropCounters, MavLink, Verifier
+from vehicles.lockstep import LockstepClient
 from vehicles.surface import VehicleSurface
+from vehicles.world import World
 
 MODELS = ("f450", "point")
 BATTERY_EVERY = 5      # battery model at a fifth of the outer-loop rate
@@ -51,6 +55,7 @@ class FleetConfig:
     bind_host: str = "0.0.0.0"
     telemetry: str = "lean"        # "lean" (default rates, cheap at scale) or "px4" (PX4's own rates)
     param_overrides: Mapping[str, float] = field(default_factory=dict)
+    lockstep: tuple[str, int] | None = None   # the GCS clock's address: step only as far as it grants
 
     def __post_init__(self) -> None:
         if self.count < 1 or self.count > 256:   # > 254 only in-process: MAVLink ids end at 254 here
@@ -100,13 +105,13 @@ class Fleet:
         self.backend = make_backend(config.model, [all_origins[i] for i in self.instances], config.physics_hz)
         n = len(self.instances)
         self.n = n
-        self.sim_t = 0.0
         self.dt = 1.0 / config.control_hz
         self.gains = ControlGains(n)
         self.gains.hover_thrust[:] = self.backend.nominal_hover_thrust
         self.ctl = ControlState(n)
         self.battery = Battery(n)
         self.counters = [DropCounters() for _ in range(n)]
+        self.world = World(self.backend.state, self.battery, self.counters)
         self.yaw_cmd = self.backend.state.att_rad[:, 2].copy()
         self.motor = np.zeros(n, dtype=np.int64)
         self._battery_dt = 0.0
@@ -121,9 +126,10 @@ class Fleet:
             params.listeners.append(lambda name, value, slot=slot: self._apply_param(slot, name, value))
             for name, value in params.values.items():
                 self._apply_param(slot, name, value)
-            self.vehicles.append(VehicleSurface(self, slot, sysid, params, config.telemetry))
+            self.vehicles.append(VehicleSurface(self.world, slot, sysid, params, config.telemetry))
         self._ready = asyncio.Event()
         self._task: asyncio.Task | None = None
+        self._lockstep: LockstepClient | None = None
         self._stop = False
         self.steps = 0
         self.slipped_sim_s = 0.0     # simulated time given up because the process could not keep up
@@ -141,27 +147,13 @@ class Fleet:
         elif name == "MPC_TILTMAX_AIR":
             g.tilt_max_rad[slot] = math.radians(value)
 
-    # ---- geometry helpers used by telemetry -------------------------------------------
-    def boot_ms(self) -> int:
-        return int(self.sim_t * 1000) & 0xFFFFFFFF
-
-    def ned_to_geodetic(self, slot: int, pos_ned) -> tuple[float, float, float]:
-        s = self.backend.state
-        lat0 = s.origin_lat_deg[slot]
-        lat = lat0 + math.degrees(pos_ned[0] / EARTH_RADIUS_M)
-        lon = s.origin_lon_deg[slot] + math.degrees(pos_ned[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
-        return lat, lon, s.origin_alt_m[slot] - pos_ned[2]
-
-    def geodetic_to_ned(self, slot: int, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
-        """A geodetic point in this vehicle's local NED (NaN in, NaN out per component)."""
-        s = self.backend.state
-        lat0 = s.origin_lat_deg[slot]
-        north = math.radians(lat_deg - lat0) * EARTH_RADIUS_M
-        east = math.radians(lon_deg - s.origin_lon_deg[slot]) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
-        return np.array([north, east, s.origin_alt_m[slot] - alt_amsl_m])
+    @property
+    def sim_t(self) -> float:
+        """Simulated seconds since start."""
+        return self.world.sim_t
 
     def home_alt_amsl(self, slot: int) -> float:
-        return float(self.backend.state.origin_alt_m[slot] - self.vehicles[slot].commander.home_ned[2])
+        return self.vehicles[slot].home_alt_amsl()
 
     # ---- one outer-loop period --------------------------------------------------------
     def step(self) -> None:
@@ -188,7 +180,7 @@ class Fleet:
         if self.steps % BATTERY_EVERY == 0:
             self.battery.step(self._battery_dt, s.thrust, self.motor != MotorState.OFF)
             self._battery_dt = 0.0
-        self.sim_t += dt
+        self.world.sim_t += dt
         self.steps += 1
 
     def send_telemetry(self) -> None:
@@ -214,25 +206,47 @@ class Fleet:
                                         ("gcs", ports.gcs_local, ports.gcs_remote)):
                 link = MavLink(name, v.sysid, (ports.host, remote), v.handle, self.counters[v.slot],
                                cfg.signing_key, link_id=0 if name == "api" else 1, verifier=verifier)
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 try:
-                    await loop.create_datagram_endpoint(lambda link=link: link, local_addr=(cfg.bind_host, local))
+                    sock.setblocking(False)
+                    sock.bind((cfg.bind_host, local))
                 except OSError as exc:
+                    sock.close()
                     await self.stop()
                     raise OSError(exc.errno, f"cannot bind UDP {cfg.bind_host}:{local} for sysid {v.sysid} "
                                              f"({exc.strerror})") from exc
+                await loop.create_datagram_endpoint(lambda link=link: link, sock=sock)
+                link.sock = sock
                 setattr(v, name, link)
+        if cfg.lockstep is not None:
+            _, self._lockstep = await loop.create_datagram_endpoint(
+                lambda: LockstepClient(cfg.lockstep), remote_addr=cfg.lockstep)
         self._task = asyncio.create_task(self._run(), name="vehicles-sim")
 
     async def _run(self) -> None:
+        if self._lockstep is None:
+            await self._run_free()
+            return
+        while not self._stop:          # own clock until the GCS's clock grants, lockstep until it goes quiet
+            await self._run_free(until_granted=True)
+            await self._run_lockstep()
+
+    async def _run_free(self, until_granted: bool = False) -> None:
         """Step on the scaled wall clock. Bursts of catch-up steps yield to the network at least
         every BURST_WALL_S, so commands are answered promptly even when the process is behind;
-        more than MAX_BEHIND_S (simulated) behind, the clock slips instead of spiralling."""
+        more than MAX_BEHIND_S (simulated) behind, the clock slips instead of spiralling. With
+        ``until_granted``, announce this process to the lockstep clock and return on its grant."""
         loop = asyncio.get_running_loop()
         k = self.config.speed_factor
         wall0 = loop.time()
         done_steps = 0
         max_behind = max(4, int(MAX_BEHIND_S / self.dt))
+        ls = self._lockstep
         while not self._stop:
+            if until_granted and ls is not None:
+                if ls.has_grant:
+                    return
+                ls.hello(self.sim_t, self.dt)
             now = loop.time()
             due = int((now - wall0) * k / self.dt)
             behind = due - done_steps
@@ -248,10 +262,47 @@ class Fleet:
                 done_steps += 1
                 if loop.time() > deadline:
                     break
-            if not self._ready.is_set() and all(v.heartbeats_sent for v in self.vehicles):
-                self._ready.set()
+            self._check_ready()
             next_wall = wall0 + (done_steps + 1) * self.dt / k
             await asyncio.sleep(max(0.0, next_wall - loop.time()))
+
+    async def _run_lockstep(self) -> None:
+        """Step only as far as the clock grants, reading every queued datagram before each grant
+        (so what the GCS sent before it is in force), and say how far we got. Returns when no
+        grant comes for VEHICLE_WAIT_WALL_S: the GCS is gone, we are on our own clock again."""
+        ls = self._lockstep
+        assert ls is not None
+        max_behind = MAX_BEHIND_S
+        while not self._stop:
+            grant = ls.take_grant()
+            if grant is None:
+                try:
+                    await ls.wait_grant(VEHICLE_WAIT_WALL_S)
+                except TimeoutError:
+                    ls.detach()
+                    return
+                continue
+            seq, clock_now_s, until_s = grant
+            if not ls.attached:
+                ls.attach(self.sim_t, clock_now_s)
+            for v in self.vehicles:
+                for link in v.links():
+                    link.drain()
+            allowed = until_s + ls.offset_s
+            if allowed - self.sim_t > max_behind:     # we were left behind (dropped, or stalled)
+                slip = allowed - self.sim_t - max_behind
+                ls.offset_s -= slip
+                self.slipped_sim_s += slip
+                allowed -= slip
+            while self.sim_t + self.dt <= allowed + 1e-9:
+                self.step()
+                self.send_telemetry()
+            ls.done(seq, self.sim_t - ls.offset_s, self.sim_t + self.dt - ls.offset_s)
+            self._check_ready()
+
+    def _check_ready(self) -> None:
+        if not self._ready.is_set() and all(v.heartbeats_sent for v in self.vehicles):
+            self._ready.set()
 
     async def wait_ready(self, timeout_s: float = 10.0) -> None:
         async with asyncio.timeout(timeout_s):
@@ -273,6 +324,8 @@ class Fleet:
         for v in self.vehicles:
             for link in v.links():
                 link.close()
+        if self._lockstep is not None:
+            self._lockstep.close()
         self.backend.close()
 
     async def __aenter__(self) -> Fleet:

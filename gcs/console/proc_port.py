@@ -10,6 +10,9 @@ child's own), and a small server in the child's main thread talks to the console
     console -> child   ("tuning", Tuning) ("params", CouzinParams) ("act", id, verb, kwargs)
                        ("hand", method, args, kwargs)  (keyboard operator) ("close",)
 
+``verb`` is one of ``port.ACTIONS`` (a ``Gcs`` verb); one-vehicle actions pass ``sysids=[s]`` in
+``kwargs`` (leave/rejoin the swarm too: the exclusion lives in the child's loop).
+
 Snapshots only replace each other on the console's side (a latest-value slot). If the console
 dies, the pipe closes and the child applies the quit policy and stops the vehicles by itself.
 """
@@ -28,6 +31,7 @@ from collections import deque
 from multiprocessing.connection import Connection
 from typing import Any
 
+from gcs import logs
 from gcs.loop import GroupResult, LoopSnapshot
 from gcs.types import CouzinParams, Tuning
 
@@ -64,6 +68,7 @@ def _child_main(conn: Connection, cfg: GcsPortConfig) -> None:
         err = open(cfg.run_dir / "loop.stderr", "a", encoding="utf-8", buffering=1)  # noqa: SIM115
         os.dup2(err.fileno(), 2)
         sys.stderr = err
+    logs.setup(stderr=cfg.run_dir is None)  # the parent's --log-level and run log (SWARMGCS_LOG_*)
     source = None
     if cfg.operator is not None and cfg.operator.get("kind", "none") != "none":
         from vr_input import make_source

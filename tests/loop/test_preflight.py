@@ -4,9 +4,7 @@ over loopback UDP (in-process point-model fleet on offset ports)."""
 from __future__ import annotations
 
 import asyncio
-import itertools
 import math
-import os
 
 import numpy as np
 import pytest
@@ -25,13 +23,6 @@ SPEED = 4.0
 FENCED = Environment(ground=True, min_separation_m=0.5, geofence_min_ned=np.array([-20.0, -20.0, -15.0]),
                      geofence_max_ned=np.array([20.0, 20.0, 1.0]))
 GOOD = {"COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 5, "NAV_DLL_ACT": 1, "GF_ACTION": 2}
-_k = itertools.count()
-
-
-def offset() -> int:
-    """The port scheme of tests/vehicles/conftest.py (by pid, below the ephemeral range once PX4's
-    port bases are added); one test at a time in a process, so reusing the formula is safe."""
-    return 2000 + (os.getpid() % 50) * 200 + (next(_k) % 10) * 20
 
 
 # ------------------------------------------------------------------ pure verdicts
@@ -78,8 +69,7 @@ def test_fence_box_items_go_round_the_box() -> None:
 
 
 # ------------------------------------------------------------------ against our vehicles
-async def _fly(environment: Environment, policy: PreflightPolicy | None, n: int = 2, **overrides: float):
-    off = offset()
+async def _fly(off: int, environment: Environment, policy: PreflightPolicy | None, n: int = 2, **overrides: float):
     fleet = VehicleFleet(FleetConfig(count=n, model="point", speed_factor=SPEED, port_offset=off,
                                      home=_home(), param_overrides=overrides))
     await fleet.start()
@@ -97,8 +87,8 @@ def _home():
     return Home(REF.lat_deg, REF.lon_deg, REF.alt_m)
 
 
-async def test_preflight_sets_the_failsafes_and_fences_every_vehicle_before_take_off() -> None:
-    fleet, gcs = await _fly(FENCED, PreflightPolicy())
+async def test_preflight_sets_the_failsafes_and_fences_every_vehicle_before_take_off(port_offset) -> None:
+    fleet, gcs = await _fly(port_offset, FENCED, PreflightPolicy())
     try:
         report = await gcs.preflight_all()
         assert [v.ok for v in report.verdicts] == [True, True], report.describe()
@@ -125,8 +115,8 @@ async def test_preflight_sets_the_failsafes_and_fences_every_vehicle_before_take
         await fleet.stop()
 
 
-async def test_the_swarm_is_refused_when_a_vehicle_would_not_fail_safe_until_overridden() -> None:
-    fleet, gcs = await _fly(FENCED, PreflightPolicy(apply=False))
+async def test_the_swarm_is_refused_when_a_vehicle_would_not_fail_safe_until_overridden(port_offset) -> None:
+    fleet, gcs = await _fly(port_offset, FENCED, PreflightPolicy(apply=False))
     try:
         assert (await gcs.arm_all()).ok
         assert (await gcs.takeoff_all(5.0)).ok  # check only: the vehicles keep PX4's defaults
@@ -149,11 +139,11 @@ async def test_the_swarm_is_refused_when_a_vehicle_would_not_fail_safe_until_ove
         await fleet.stop()
 
 
-async def test_after_the_gcs_is_gone_a_vehicle_pushed_out_acts_on_its_own_fence() -> None:
+async def test_after_the_gcs_is_gone_a_vehicle_pushed_out_acts_on_its_own_fence(port_offset) -> None:
     """The GCS fences the vehicle and closes; a go-to beyond the fence (here straight into the
     commander, as a pilot's goto or a gust would push it) meets the vehicle's own GF_ACTION."""
     policy = PreflightPolicy(values=dict(PreflightPolicy().values) | {"GF_ACTION": 3.0})
-    fleet, gcs = await _fly(FENCED, policy, n=1)
+    fleet, gcs = await _fly(port_offset, FENCED, policy, n=1)
     try:
         assert (await gcs.arm_all()).ok and (await gcs.takeoff_all(5.0)).ok
     finally:

@@ -64,8 +64,8 @@ KEYS: tuple[Key, ...] = (
     Key("fleet-hold", "ctrl+o", "fleet('hold_all')", "hold all (leave the swarm set, PX4 Hold)", _F),
     Key("fleet-land", "ctrl+l", "fleet('land_all')", "land all", _F),
     Key("fleet-kill", "ctrl+k", "fleet('kill_all')", "kill all: motors off (type KILL)", _F),
-    Key("fleet-preflight-override", "ctrl+y", "override_preflight",
-        "start the swarm although the pre-flight check refused a vehicle (type OVERRIDE)", _F),
+    Key("fleet-preflight-override", "ctrl+g", "override_preflight",
+        "pre-flight override: go although a vehicle would not fail safe (type OVERRIDE)", _F),
     # tuning
     Key("tuning-previous", "up", "select_field(-1)", "select the previous tuning field", _T),
     Key("tuning-next", "down", "select_field(1)", "select the next tuning field", _T),

@@ -32,13 +32,13 @@ async def test_the_panel_shows_each_vehicles_verdict_and_the_override_needs_the_
         await wait_for(pilot, lambda: "swarm start refused" in _panel_text(app), what="preflight panel")
         text = _panel_text(app)
         assert "2 ✗" in text and "DLL_ACT 0" in text and REASON in text and "fence uploaded" in text
-        await pilot.press("P")
+        await pilot.press("ctrl+g")
         await wait_for(pilot, lambda: isinstance(app.screen, PreflightOverrideConfirm), what="override dialog")
         await pilot.press("o", "k", "enter")  # not the word
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="dialog closed")
         await pilot.pause()
         assert port.actions == []
-        await pilot.press("P")
+        await pilot.press("ctrl+g")
         await wait_for(pilot, lambda: isinstance(app.screen, PreflightOverrideConfirm), what="override dialog")
         await pilot.press(*"OVERRIDE", "enter")
         await wait_for(pilot, lambda: port.actions != [], what="override sent")

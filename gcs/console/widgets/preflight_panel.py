@@ -23,7 +23,7 @@ def preflight_text(report: PreflightReport | None) -> Text:
     elif report.override:
         head = Text(f"{len(bad)} would not fail safe: OVERRIDDEN by the operator\n", style="bold yellow")
     else:
-        head = Text(f"{len(bad)} would not fail safe: swarm start refused (P overrides)\n", style="bold red")
+        head = Text(f"{len(bad)} would not fail safe: swarm start refused (ctrl+g overrides)\n", style="bold red")
     out = head
     # every vehicle's values would not fit beside the grid: the first one's, then only the refused
     shown = [v for v in report.verdicts if not v.ok][:MAX_REFUSED_SHOWN] or list(report.verdicts[:1])

@@ -52,9 +52,13 @@ class FencePusher(asyncio.DatagramProtocol):
         self.world_ned: tuple[float, float, float] | None = None
         self.texts: list[str] = []
         self.heartbeats = 0
+        self._closed = asyncio.Event()
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = transport  # type: ignore[assignment]
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        self._closed.set()  # the socket is closed now: the new GCS may bind the port
 
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
         for msg in self.rx.parse_buffer(data) or []:
@@ -121,4 +125,6 @@ class FencePusher(asyncio.DatagramProtocol):
         finally:
             if self.transport is not None:
                 self.transport.close()
+                async with asyncio.timeout(5.0):
+                    await self._closed.wait()
         return out

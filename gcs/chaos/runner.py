@@ -435,8 +435,11 @@ async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
         o.extra["fence_mode_after"] = push.mode_after
         o.extra["fence_east_at_action_m"] = round(east, 1)
         o.extra["fence_max_east_m"] = round(push.max_east_m, 1)
+        # the last position heard before the STATUSTEXT is up to one GLOBAL_POSITION_INT period (0.2 s,
+        # 2 m at 10 m/s) old: the vehicle acted within a few metres of its edge, not 150 m further
         o.extra["fence_acted"] = bool("geofence" in push.fence_text and push.stayed_out_of_offboard
-                                      and fence_east < east < fence_east + 5.0 and push.max_east_m < fence_east + 10.0)
+                                      and fence_east - 3.0 < east < fence_east + 5.0
+                                      and push.max_east_m < fence_east + 10.0)
         spy = CommandSpyFactory()
         async with _open(rig, offset, spy) as gcs:
             await gcs.wait_for_vehicles(rig.n, timeout_s=30.0)

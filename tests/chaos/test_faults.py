@@ -52,7 +52,7 @@ async def test_gcs_killed_then_restarted_reattaches_without_arming_or_taking_off
     assert o.extra["arm_cmds_sent"] == 0 and o.extra["takeoff_cmds_sent"] == 0, _why(o)
     # the last vehicle, pushed east out of the fence while no GCS ran, stopped itself at its own fence
     assert o.extra["fence_acted"] and "geofence" in o.extra["fence_text"], _why(o)
-    assert o.extra["fence_mode_after"] == "AUTO_LOITER" and 150.0 < o.extra["fence_east_at_action_m"] < 155.0, _why(o)
+    assert o.extra["fence_mode_after"] == "AUTO_LOITER" and 147.0 < o.extra["fence_east_at_action_m"] < 155.0, _why(o)
     assert o.extra["flying_after_resume"] == 15 and o.ok, _why(o)
     # the killed GCS's logs: every tlog and the tick log intact up to the record the kill cut
     assert o.extra["tlogs_intact"] == "16/16" and o.extra["ticks_intact"] and o.extra["tick_lines"] > 10, _why(o)

@@ -94,17 +94,19 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
         u = np.zeros((state.n, 3))
         pair = ControllerPair.idle(0.0)
         recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, u.mean(axis=0), tuning.alpha)
+        u_mean = np.zeros(3)
         for k in range(steps):
-            vel = state.vel_ned(params.speed_m_s)
             if operator is not None:
+                vel = state.vel_ned(params.speed_m_s)
                 view = SwarmView(state.t_s, state.pos_ned[state.active], vel[state.active], env)
                 pair = operator.sample(state.t_s, view)
                 u = influence_field(state.pos_ned, vel, pair, tuning)
+                u_mean = u[state.active].mean(axis=0)
             result = swarm.step(state, params, env, rng, u_ned=u if operator is not None else None, alpha=tuning.alpha)
             state = result.state
             engaged = (pair.left.active_weight > 0, pair.right.active_weight > 0)
             recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active,
-                            u[state.active].mean(axis=0), tuning.alpha, engaged,
+                            u_mean, tuning.alpha, engaged,
                             autonomy_share=swarm.autonomy_share(result.desired_ned, result.alpha_u_ned, state.active))
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)

@@ -33,13 +33,13 @@ TIMESERIES_COLUMNS = (
 SETTLE_WINDOW_S = 5.0
 SETTLE_SD = 0.05
 NN_SAMPLE_MAX = 256  # nearest-neighbour distances kept per measured tick (a stride through the agents)
-NEIGHBOUR_METRICS_EVERY_N = 2000  # above this many agents, the neighbour metrics skip ticks
+NEIGHBOUR_METRICS_EVERY_N = 1000  # above this many agents, the neighbour metrics skip ticks
 
 
 def neighbour_metrics_every_k(n_agents: int) -> int:
     """Every how many ticks the neighbour metrics (nearest neighbours, local order, groups)
     are computed: every tick up to NEIGHBOUR_METRICS_EVERY_N agents, then every k-th with k
-    growing with N (k = 5 at 10 000 agents), so that their cost per tick stays bounded."""
+    growing with N (k = 10 at 10 000 agents), so that their cost per tick stays bounded."""
     return max(1, -(-int(n_agents) // NEIGHBOUR_METRICS_EVERY_N))
 
 
@@ -154,21 +154,22 @@ class MetricsRecorder:
         The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``)."""
         act = np.asarray(active, dtype=bool)
         tick = len(self.rows)
-        p_group = swarm.polarisation(heading_ned, act)
-        m_group = swarm.milling(pos_ned, heading_ned, act)
-        centre = swarm.centroid(pos_ned, act)
+        order = swarm.order_parameters(pos_ned, heading_ned, act)
+        p_group, m_group, centre = order.p_group, order.m_group, order.centroid_ned
         min_nn = local = n_groups = float("nan")
         if tick % self.neighbour_every_k == 0:
-            nn = swarm.nearest_neighbour_distances(pos_ned, act)
+            stats = swarm.neighbour_stats(pos_ned, heading_ned, act, self.link_radius_m, self.local_radius_m)
+            nn = stats.nn_m  # inf beyond the link radius: "alone", one value for the KS
             if nn.size:
                 min_nn = float(nn.min())
+                if not np.isfinite(min_nn):  # nobody within the link radius of anyone
+                    min_nn = float(swarm.nearest_neighbour_distances(pos_ned, act).min())
                 self.min_separation_m = min(self.min_separation_m, min_nn)
                 stride = -(-nn.size // NN_SAMPLE_MAX)
                 self.nn_samples[tick] = nn[::stride].astype(np.float32)
-            lo = swarm.local_order(pos_ned, heading_ned, act, self.local_radius_m)
-            lo = lo[np.isfinite(lo)]
+            lo = stats.local_order[np.isfinite(stats.local_order)]
             local = float(lo.mean()) if lo.size else float("nan")
-            n_groups = float(swarm.count_groups(pos_ned, act, self.link_radius_m))
+            n_groups = float(stats.n_groups)
         inside, close_pairs = swarm.safety_events(pos_ned, act, self.environment)
         self.safety_total += int(inside) + int(close_pairs)
         if self._first_centroid is None:
@@ -178,9 +179,8 @@ class MetricsRecorder:
             att = np.asarray(attitude_rpy_rad, dtype=float)[act]
             roll, pitch, yaw = (_circular_mean_deg(att[:, k]) for k in range(3))
         else:
-            h = np.asarray(heading_ned, dtype=float)[act]
             roll = pitch = float("nan")
-            yaw = _circular_mean_deg(np.arctan2(h[:, 1], h[:, 0]))
+            yaw = float(np.degrees(order.yaw_mean_rad))
         influenced = bool(alpha > 0 and (engaged[0] or engaged[1]))
         self.rows.append((
             t_s, p_group, m_group, *centre, *np.asarray(u_mean_ned, dtype=float), alpha, int(act.sum()),

@@ -7,12 +7,15 @@ functions of positions and headings. See docs/swarm.md.
 """
 
 from gcs.swarm.metrics import (
+    NeighbourStats,
     autonomy_share,
     centroid,
     count_groups,
     local_order,
     milling,
     nearest_neighbour_distances,
+    neighbour_stats,
+    order_parameters,
     polarisation,
 )
 from gcs.swarm.model import ALLPAIRS_MAX_N, StepResult, couzin_directions, step, turn_toward
@@ -20,6 +23,7 @@ from gcs.swarm.obstacles import avoid_obstacles, safety_events
 
 __all__ = [
     "ALLPAIRS_MAX_N",
+    "NeighbourStats",
     "StepResult",
     "autonomy_share",
     "avoid_obstacles",
@@ -29,6 +33,8 @@ __all__ = [
     "local_order",
     "milling",
     "nearest_neighbour_distances",
+    "neighbour_stats",
+    "order_parameters",
     "polarisation",
     "safety_events",
     "step",

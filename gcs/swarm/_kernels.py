@@ -602,86 +602,202 @@ def _find(parent, a):
 
 
 @njit(cache=True)
-def close_pairs(pos, idx, radius_m, want_groups):
-    """(pairs closer than radius_m, connected components of the 'closer than' graph)."""
+def _pair_grid(pos, idx, cell_m, max_cells):
+    """Rows of the agents idx sorted into cells of at least cell_m, for a scan of each pair
+    once (see ``neighbour_pairs``): a dense grid of cells no smaller than cell_m (larger when
+    the bounding box would need more than max_cells of them, up to 8 cell_m), else a
+    spatial hash of cell_m. Returns (cells, dims, start, order, mask),
+    mask < 0 for the dense grid."""
+    m = idx.shape[0]
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k in range(m):
+        for a in range(3):
+            v = pos[idx[k], a]
+            lo[a] = min(lo[a], v)
+            hi[a] = max(hi[a], v)
+    # the smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose grid over the
+    # bounding box fits in max_cells; a hash when even that does not fit
+    c = cell_m * (1.0 + 1e-9)
+    for _ in range(23):
+        total = 1.0
+        for a in range(3):
+            total *= math.floor((hi[a] - lo[a]) / c) + 2.0
+        if total <= max_cells:
+            cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
+            if start.shape[0] > 0:
+                return cells, dims, start, order, -1
+        c *= 1.1
+    cells, start, order, mask = build_cells(pos, idx, cell_m * (1.0 + 1e-9))
+    return cells, np.zeros(3, dtype=np.int64), start, order, mask
+
+
+@njit(cache=True)
+def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn, want_local, want_groups,
+                    nn2, lo_acc, lo_cnt):
+    """One pass over every pair of the agents idx closer than scan_r (>= the other radii),
+    each pair once. Outputs by position k in idx: nn2[k] the squared distance to the nearest
+    agent within link_r (inf if none), lo_acc[k] / lo_cnt[k] the sum of the unit headings
+    (unit_h) of, and the number of, agents within local_r. Returns (pairs closer than
+    close_r, connected components of the 'closer than link_r' graph)."""
     m = idx.shape[0]
     if m == 0:
         return 0, 0
-    r2 = radius_m * radius_m
-    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
+    scan2 = scan_r * scan_r
+    link2 = link_r * link_r
+    local2 = local_r * local_r
+    close2 = close_r * close_r
     slot = np.full(pos.shape[0], -1, dtype=np.int64)
     for k in range(m):
         slot[idx[k]] = k
     parent = np.arange(m)
+    cells, dims, start, order, mask = _pair_grid(pos, idx, scan_r, 2 * m + 1024)
+    rows = np.empty(m, dtype=np.int64)  # row t -> position in idx
+    sp = np.empty((m, 3))
+    for t in range(m):
+        j = order[t]
+        rows[t] = slot[j]
+        sp[t, 0] = pos[j, 0]
+        sp[t, 1] = pos[j, 1]
+        sp[t, 2] = pos[j, 2]
+    ranges = np.empty((27, 2), dtype=np.int64)
     buckets = np.empty(27, dtype=np.int64)
-    pairs = 0
-    for k in range(m):
-        i = idx[k]
-        nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
-        for q in range(nbk):
-            b = buckets[q]
-            for s in range(start[b], start[b + 1]):
-                j = order[s]
-                if j <= i:
+    close = 0
+    for t in range(m):
+        i = order[t]
+        cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
+        nr = 0
+        if mask < 0:  # dense grid, rows in cell-key order: rows > t are the pairs not yet seen
+            ny = dims[1]
+            nz = dims[2]
+            z0 = max(cz - 1, 0)
+            z1 = min(cz + 1, nz - 1)
+            for x in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    base = (x * ny + y) * nz
+                    s0 = max(start[base + z0], t + 1)
+                    s1 = start[base + z1 + 1]
+                    if s0 < s1:
+                        ranges[nr, 0] = s0
+                        ranges[nr, 1] = s1
+                        nr += 1
+        else:  # hash: rows in bucket order, a bucket is a contiguous run
+            nbk = _near_buckets(cx, cy, cz, mask, buckets)
+            for q in range(nbk):
+                b = buckets[q]
+                s0 = max(start[b], t + 1)
+                if s0 < start[b + 1]:
+                    ranges[nr, 0] = s0
+                    ranges[nr, 1] = start[b + 1]
+                    nr += 1
+        kt = rows[t]
+        px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
+        for r in range(nr):
+            for s in range(ranges[r, 0], ranges[r, 1]):
+                dx = sp[s, 0] - px
+                dy = sp[s, 1] - py
+                dz = sp[s, 2] - pz
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 >= scan2:
                     continue
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                dz = pos[j, 2] - pos[i, 2]
-                if dx * dx + dy * dy + dz * dz < r2:
-                    pairs += 1
+                ks = rows[s]
+                if d2 < close2:
+                    close += 1
+                if d2 < link2:
+                    if want_nn:
+                        if d2 < nn2[kt]:
+                            nn2[kt] = d2
+                        if d2 < nn2[ks]:
+                            nn2[ks] = d2
                     if want_groups:
-                        ra = _find(parent, k)
-                        rb = _find(parent, slot[j])
+                        ra = _find(parent, kt)
+                        rb = _find(parent, ks)
                         if ra != rb:
                             parent[ra] = rb
+                if want_local and d2 < local2:
+                    j = order[s]
+                    lo_cnt[kt] += 1
+                    lo_cnt[ks] += 1
+                    for c in range(3):
+                        lo_acc[kt, c] += unit_h[j, c]
+                        lo_acc[ks, c] += unit_h[i, c]
     groups = 0
-    for k in range(m):
-        if _find(parent, k) == k:
-            groups += 1
-    return pairs, groups
+    if want_groups:
+        for k in range(m):
+            if _find(parent, k) == k:
+                groups += 1
+    return close, groups
 
 
 @njit(cache=True)
-def local_order(pos, unit_h, idx, radius_m, out):
-    """out[k] = |v_i + sum_j v_j| / (1 + n_i) over the agents j of idx within radius_m of
-    i = idx[k] (v unit headings); NaN for an agent with no neighbour that close. Spatial
-    hash of radius_m cells, each pair visited once."""
-    m = idx.shape[0]
-    for k in range(m):
-        out[k] = np.nan
-    if m == 0:
+def order_sums(pos, head, active, out):
+    """out = (n, |sum v_i|, |sum r_ic x v_i|, centroid n/e/d, sum cos yaw_i, sum sin yaw_i) over
+    the active agents, v_i the unit headings (zero rows count as zero), r_ic the unit vector
+    from the centroid to agent i, yaw_i = atan2(v_e, v_n) (0 for a vertical heading)."""
+    n = 0
+    sx = sy = sz = 0.0
+    cx = cy = cz = 0.0
+    yc = ys = 0.0
+    for i in range(pos.shape[0]):
+        if not active[i]:
+            continue
+        n += 1
+        cx += pos[i, 0]
+        cy += pos[i, 1]
+        cz += pos[i, 2]
+        h = _norm3(head[i, 0], head[i, 1], head[i, 2])
+        if h > 0.0:
+            sx += head[i, 0] / h
+            sy += head[i, 1] / h
+            sz += head[i, 2] / h
+        hh = math.sqrt(head[i, 0] * head[i, 0] + head[i, 1] * head[i, 1])
+        if hh > 0.0:  # cos and sin of atan2(v_e, v_n)
+            yc += head[i, 0] / hh
+            ys += head[i, 1] / hh
+        else:  # atan2(0, 0) = 0
+            yc += 1.0
+    out[0] = n
+    if n == 0:
+        for k in range(1, 8):
+            out[k] = 0.0
         return
-    r2 = radius_m * radius_m
-    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
-    slot = np.full(pos.shape[0], -1, dtype=np.int64)
-    for k in range(m):
-        slot[idx[k]] = k
-    acc = np.zeros((m, 3))
-    count = np.zeros(m, dtype=np.int64)
-    buckets = np.empty(27, dtype=np.int64)
-    for k in range(m):
-        i = idx[k]
-        nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
-        for q in range(nbk):
-            b = buckets[q]
-            for s in range(start[b], start[b + 1]):
-                j = order[s]
-                if j <= i:
-                    continue
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                dz = pos[j, 2] - pos[i, 2]
-                if dx * dx + dy * dy + dz * dz < r2:
-                    kj = slot[j]
-                    count[k] += 1
-                    count[kj] += 1
-                    for c in range(3):
-                        acc[k, c] += unit_h[j, c]
-                        acc[kj, c] += unit_h[i, c]
-    for k in range(m):
-        if count[k] > 0:
-            i = idx[k]
-            x = acc[k, 0] + unit_h[i, 0]
-            y = acc[k, 1] + unit_h[i, 1]
-            z = acc[k, 2] + unit_h[i, 2]
-            out[k] = _norm3(x, y, z) / (1.0 + count[k])
+    cx /= n
+    cy /= n
+    cz /= n
+    mx = my = mz = 0.0
+    for i in range(pos.shape[0]):
+        if not active[i]:
+            continue
+        rx, ry, rz = pos[i, 0] - cx, pos[i, 1] - cy, pos[i, 2] - cz
+        r = _norm3(rx, ry, rz)
+        h = _norm3(head[i, 0], head[i, 1], head[i, 2])
+        if r > 0.0 and h > 0.0:
+            rx /= r
+            ry /= r
+            rz /= r
+            vx, vy, vz = head[i, 0] / h, head[i, 1] / h, head[i, 2] / h
+            mx += ry * vz - rz * vy
+            my += rz * vx - rx * vz
+            mz += rx * vy - ry * vx
+    out[1] = _norm3(sx, sy, sz) / n
+    out[2] = _norm3(mx, my, mz) / n
+    out[3] = cx
+    out[4] = cy
+    out[5] = cz
+    out[6] = yc
+    out[7] = ys
+
+
+@njit(cache=True)
+def autonomy_sum(desired, alpha_u, active):
+    """(sum over active agents of |d_i| / (|d_i| + |alpha u_i|), 1 where both are 0; count)."""
+    total = 0.0
+    n = 0
+    for i in range(desired.shape[0]):
+        if not active[i]:
+            continue
+        n += 1
+        d = _norm3(desired[i, 0], desired[i, 1], desired[i, 2])
+        u = _norm3(alpha_u[i, 0], alpha_u[i, 1], alpha_u[i, 2])
+        total += d / (d + u) if d + u > 0.0 else 1.0
+    return total, n

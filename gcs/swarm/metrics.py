@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from gcs.swarm import _kernels
 
 __all__ = [
-    "autonomy_share", "centroid", "count_groups", "local_order", "milling", "nearest_neighbour_distances",
-    "polarisation",
+    "NeighbourStats", "OrderParameters", "order_parameters", "autonomy_share", "centroid", "close_pair_count", "count_groups", "local_order", "milling",
+    "nearest_neighbour_distances", "neighbour_stats", "polarisation",
 ]
 
 
@@ -23,30 +25,43 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, norms, out=np.zeros_like(v), where=norms > 0)
 
 
+@dataclass(frozen=True, eq=False)
+class OrderParameters:
+    """p_group, m_group, the centroid and the circular mean yaw of the headings, in one pass."""
+
+    p_group: float  # |sum_i v_i| / N
+    m_group: float  # |sum_i r_ic x v_i| / N
+    centroid_ned: np.ndarray  # (3,) mean position (zeros when no agent is active)
+    yaw_mean_rad: float  # circular mean of atan2(v_e, v_n); NaN when no agent is active
+    n_active: int
+
+
+def order_parameters(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None) -> OrderParameters:
+    """The order parameters of Couzin et al. (2002) over the active agents (v_i unit headings,
+    r_ic the unit vector from the centroid to agent i), one O(N) numba pass."""
+    p = _kernels.as_f64(pos_ned)
+    out = np.empty(8)
+    _kernels.order_sums(p, _kernels.as_f64(heading_ned), _kernels.as_bool(active, len(p)), out)
+    n = int(out[0])
+    yaw = float(np.arctan2(out[7] / n, out[6] / n)) if n else float("nan")
+    return OrderParameters(float(out[1]), float(out[2]), out[3:6].copy(), yaw, n)
+
+
 def polarisation(heading_ned: np.ndarray, active: np.ndarray | None) -> float:
     """p_group = |sum_i v_i| / N over the active agents (v_i unit headings); 0 when none."""
-    h = np.asarray(heading_ned, dtype=float)
-    v = _unit(h[_active(len(h), active)])
-    return float(np.linalg.norm(v.sum(axis=0)) / len(v)) if len(v) else 0.0
+    h = _kernels.as_f64(heading_ned)
+    return order_parameters(np.zeros_like(h), h, active).p_group
 
 
 def centroid(pos_ned: np.ndarray, active: np.ndarray | None) -> np.ndarray:
     """Mean position (3,) of the active agents (NaN-free: zeros when there are none)."""
-    p = np.asarray(pos_ned, dtype=float)
-    p = p[_active(len(p), active)]
-    return p.mean(axis=0) if len(p) else np.zeros(3)
+    p = _kernels.as_f64(pos_ned)
+    return order_parameters(p, np.zeros_like(p), active).centroid_ned
 
 
 def milling(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None) -> float:
     """m_group = |sum_i r_ic x v_i| / N, r_ic the unit vector from the centroid to agent i."""
-    p = np.asarray(pos_ned, dtype=float)
-    mask = _active(len(p), active)
-    p = p[mask]
-    if not len(p):
-        return 0.0
-    r = _unit(p - p.mean(axis=0))
-    v = _unit(np.asarray(heading_ned, dtype=float)[mask])
-    return float(np.linalg.norm(np.cross(r, v).sum(axis=0)) / len(p))
+    return order_parameters(pos_ned, heading_ned, active).m_group
 
 
 def nearest_neighbour_distances(pos_ned: np.ndarray, active: np.ndarray | None) -> np.ndarray:
@@ -61,14 +76,78 @@ def nearest_neighbour_distances(pos_ned: np.ndarray, active: np.ndarray | None) 
     return _kernels.nearest_distances(p, idx, hint)
 
 
-def count_groups(pos_ned: np.ndarray, active: np.ndarray | None, link_radius_m: float) -> int:
-    """Connected components of active agents, two agents linked when closer than link_radius_m."""
+@dataclass(frozen=True, eq=False)
+class NeighbourStats:
+    """The neighbour metrics of one configuration, from one pass over the close pairs."""
+
+    nn_m: np.ndarray  # (n_active,) distance to the nearest agent within the link radius; inf if none
+    local_order: np.ndarray  # (n_active,) |v_i + sum_j v_j| / (1 + n_i) within the local radius; NaN if n_i = 0
+    n_groups: int  # connected components, agents linked when closer than the link radius
+
+
+def _pairs(pos_ned: np.ndarray, heading_ned: np.ndarray | None, active: np.ndarray | None, *, scan_m: float,
+           link_m: float = 0.0, local_m: float = 0.0, close_m: float = 0.0, nn: bool = False, local: bool = False,
+           groups: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, np.ndarray]:
     p = _kernels.as_f64(pos_ned)
     idx = np.flatnonzero(_active(len(p), active))
+    m = len(idx)
+    nn2 = np.full(m if nn else 0, np.inf)
+    acc = np.zeros((m if local else 0, 3))
+    cnt = np.zeros(m if local else 0, dtype=np.int64)
+    if local:
+        h = _kernels.as_f64(heading_ned)
+        unit_h = np.empty_like(h)
+        _kernels.unit_rows(h, np.tile([1.0, 0.0, 0.0], (len(h), 1)), unit_h)
+    else:
+        unit_h = np.zeros((0, 3))
+    close, n_groups = _kernels.neighbour_pairs(p, unit_h, idx, float(scan_m), float(link_m), float(local_m),
+                                               float(close_m), nn, local, groups, nn2, acc, cnt)
+    return nn2, acc, cnt, int(close), int(n_groups), idx
+
+
+def _local(acc: np.ndarray, cnt: np.ndarray, heading_ned: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    own = _unit(np.asarray(heading_ned, dtype=float)[idx])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.linalg.norm(acc + own, axis=1) / (1.0 + cnt)
+    out[cnt == 0] = np.nan
+    return out
+
+
+def count_groups(pos_ned: np.ndarray, active: np.ndarray | None, link_radius_m: float) -> int:
+    """Connected components of active agents, two agents linked when closer than link_radius_m."""
     if link_radius_m <= 0:
-        return int(len(idx))
-    _, groups = _kernels.close_pairs(p, idx, float(link_radius_m), True)
-    return int(groups)
+        return int(_active(len(pos_ned), active).sum())
+    return _pairs(pos_ned, None, active, scan_m=link_radius_m, link_m=link_radius_m, groups=True)[4]
+
+
+def close_pair_count(pos_ned: np.ndarray, active: np.ndarray | None, radius_m: float) -> int:
+    """Pairs of active agents closer than radius_m (each pair once)."""
+    if radius_m <= 0:
+        return 0
+    return _pairs(pos_ned, None, active, scan_m=radius_m, close_m=radius_m)[3]
+
+
+def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None,
+                radius_m: float) -> np.ndarray:
+    """(n_active,) local polarisation: for each active agent, |v_i + sum_j v_j| / (1 + n_i)
+    over its n_i active neighbours closer than ``radius_m`` (every direction, no blind cone);
+    NaN for an agent with none. A cell list of ``radius_m`` cells: O(N) for a bounded density."""
+    n_active = int(_active(len(pos_ned), active).sum())
+    if radius_m <= 0:
+        return np.full(n_active, np.nan)
+    _, acc, cnt, _, _, idx = _pairs(pos_ned, heading_ned, active, scan_m=radius_m, local_m=radius_m, local=True)
+    return _local(acc, cnt, heading_ned, idx)
+
+
+def neighbour_stats(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None,
+                    link_radius_m: float, local_radius_m: float) -> NeighbourStats:
+    """Nearest neighbours within ``link_radius_m``, local order within ``local_radius_m`` and
+    the groups under ``link_radius_m``, in one cell-list pass (O(N) for a bounded density,
+    what the scenario recorder uses every measured tick)."""
+    scan = max(float(link_radius_m), float(local_radius_m))
+    nn2, acc, cnt, _, groups, idx = _pairs(pos_ned, heading_ned, active, scan_m=scan, link_m=link_radius_m,
+                                            local_m=local_radius_m, nn=True, local=True, groups=True)
+    return NeighbourStats(np.sqrt(nn2), _local(acc, cnt, heading_ned, idx), groups)
 
 
 def autonomy_share(desired_ned: np.ndarray, alpha_u_ned: np.ndarray | None, active: np.ndarray | None) -> float:
@@ -79,32 +158,9 @@ def autonomy_share(desired_ned: np.ndarray, alpha_u_ned: np.ndarray | None, acti
     ``alpha_u_ned`` what was added (None: nothing). An agent with d_i = alpha u_i = 0 counts
     as autonomous (1). NaN when no agent is active.
     """
-    d = np.asarray(desired_ned, dtype=float)
-    mask = _active(len(d), active)
-    if not mask.any():
-        return float("nan")
+    d = _kernels.as_f64(desired_ned)
+    act = _kernels.as_bool(active, len(d))
     if alpha_u_ned is None:
-        return 1.0
-    dn = np.linalg.norm(d[mask], axis=1)
-    un = np.linalg.norm(np.asarray(alpha_u_ned, dtype=float)[mask], axis=1)
-    total = dn + un
-    share = np.divide(dn, total, out=np.ones_like(dn), where=total > 0)
-    return float(share.mean())
-
-
-def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None,
-                radius_m: float) -> np.ndarray:
-    """(n_active,) local polarisation: for each active agent, |v_i + sum_j v_j| / (1 + n_i)
-    over its n_i active neighbours closer than ``radius_m`` (every direction, no blind cone);
-    NaN for an agent with none. A cell list of ``radius_m`` cells: O(N) for a bounded density."""
-    p = _kernels.as_f64(pos_ned)
-    idx = np.flatnonzero(_active(len(p), active))
-    out = np.empty(len(idx))
-    if radius_m <= 0:
-        out[:] = np.nan
-        return out
-    h = _kernels.as_f64(heading_ned)
-    unit_h = np.empty_like(h)
-    _kernels.unit_rows(h, np.tile([1.0, 0.0, 0.0], (len(h), 1)) if len(h) else h, unit_h)
-    _kernels.local_order(p, unit_h, idx, float(radius_m), out)
-    return out
+        return 1.0 if act.any() else float("nan")
+    total, n = _kernels.autonomy_sum(d, _kernels.as_f64(alpha_u_ned), act)
+    return float(total / n) if n else float("nan")

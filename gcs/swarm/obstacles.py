@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from gcs.swarm import _kernels, _obstacle_kernels
+from gcs.swarm.metrics import close_pair_count
 from gcs.types import Environment
 
 __all__ = ["AVOID_GAIN", "TURN_MARGIN", "avoid_obstacles", "environment_tables", "safety_events", "turn_range_m"]
@@ -119,5 +120,5 @@ def safety_events(pos_ned: np.ndarray, active: np.ndarray | None, env: Environme
     inside = int(_obstacle_kernels.inside_count(pos, act, hard, boxes))
     pairs = 0
     if env.min_separation_m > 0 and n > 1:
-        pairs, _ = _kernels.close_pairs(pos, np.flatnonzero(act), float(env.min_separation_m), False)
+        pairs = close_pair_count(pos, act, float(env.min_separation_m))
     return inside, int(pairs)

@@ -11,7 +11,7 @@ import numpy as np
 
 from gcs.types import CouzinParams
 
-__all__ = ["couzin_directions_numpy", "step_numpy"]
+__all__ = ["couzin_directions_numpy", "step_numpy", "turn_numpy"]
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,24 +62,41 @@ def couzin_directions_numpy(
     return out
 
 
-def step_numpy(pos: np.ndarray, heading: np.ndarray, params: CouzinParams,
-               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """One free-space step the plain numpy way (the benchmark's baseline): all-pairs zones,
-    turn toward d by at most theta*tau, wrapped-Gaussian deflection, move. All agents active."""
-    d = couzin_directions_numpy(pos, heading, None, params)
+def turn_numpy(heading: np.ndarray, desired: np.ndarray, params: CouzinParams,
+               rng: np.random.Generator) -> np.ndarray:
+    """Unit headings turned toward ``desired`` by at most theta*tau, with the wrapped-Gaussian
+    noise on the desired direction first (Couzin 2002's order; ``params.noise_order``
+    "after_turn" deflects the turned heading instead). One (N,3) normal block per call."""
     h, _ = _unit(heading)
+    d, ok_d = _unit(desired)
+    d = np.where(ok_d[:, None], d, h)
+    z = rng.standard_normal((len(h), 3)) if params.noise_sd_rad > 0 else None
+
+    def deflect(v: np.ndarray) -> np.ndarray:
+        a = params.noise_sd_rad * z[:, 0]
+        helper = np.where((np.abs(v[:, 2]) < 0.9)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+        e1, _ = _unit(np.cross(v, helper))
+        e2 = np.cross(v, e1)
+        w, _ = _unit(z[:, 1:2] * e1 + z[:, 2:3] * e2)
+        return np.cos(a)[:, None] * v + np.sin(a)[:, None] * w
+
+    before = params.noise_order == "before_turn"
+    if z is not None and before:
+        d = deflect(d)
     c = np.clip(np.einsum("nk,nk->n", h, d), -1.0, 1.0)
     e, ok = _unit(d - c[:, None] * h)
     mt = params.max_turn_rad
     turned = np.cos(mt) * h + np.sin(mt) * e
     new = np.where((c >= np.cos(mt))[:, None] | ~ok[:, None], d, turned)
-    if params.noise_sd_rad > 0:
-        z = rng.standard_normal((len(new), 3))
-        a = params.noise_sd_rad * z[:, 0]
-        helper = np.where((np.abs(new[:, 2]) < 0.9)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
-        e1, _ = _unit(np.cross(new, helper))
-        e2 = np.cross(new, e1)
-        w, _ = _unit(z[:, 1:2] * e1 + z[:, 2:3] * e2)
-        new = np.cos(a)[:, None] * new + np.sin(a)[:, None] * w
-    new, _ = _unit(new)
+    if z is not None and not before:
+        new = deflect(new)
+    return _unit(new)[0]
+
+
+def step_numpy(pos: np.ndarray, heading: np.ndarray, params: CouzinParams,
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """One free-space step the plain numpy way (the benchmark's baseline): all-pairs zones,
+    turn toward d by at most theta*tau with the wrapped-Gaussian noise, move. All agents active."""
+    d = couzin_directions_numpy(pos, heading, None, params)
+    new = turn_numpy(heading, d, params, rng)
     return pos + params.speed_m_s * params.tau_s * new, new

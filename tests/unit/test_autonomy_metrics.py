@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from gcs import swarm
+from gcs.swarm.metrics import close_pair_count
 from gcs.types import CouzinParams, Environment, SwarmState
 from scenarios.metrics import (
     NEIGHBOUR_METRICS_EVERY_N,
@@ -118,7 +119,7 @@ def test_settle_index_waits_for_a_calm_window_and_the_minimum_time():
 def test_neighbour_metrics_every_k_grows_with_n():
     assert neighbour_metrics_every_k(16) == 1
     assert neighbour_metrics_every_k(NEIGHBOUR_METRICS_EVERY_N) == 1
-    assert neighbour_metrics_every_k(10_000) == 5
+    assert neighbour_metrics_every_k(10_000) == 10
 
 
 # ------------------------------------------------------------------ the recorder, frozen and driven
@@ -209,3 +210,43 @@ def test_the_loop_tick_reports_autonomy_share_as_the_model_applied_it():
     np.testing.assert_allclose(driven.alpha_u_ned, 5.0 * driven.u_ned)
     assert tick(None).autonomy_share == 1.0
     assert tick(ControllerPair.idle()).autonomy_share == 1.0
+
+
+def _brute_groups(p, r):
+    n = len(p)
+    parent = list(range(n))
+
+    def find(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+    d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if d[i, j] < r:
+                parent[find(i)] = find(j)
+    return len({find(i) for i in range(n)})
+
+
+@pytest.mark.parametrize("scale", [0.3, 3.0, 40.0, 5000.0])  # 5000: spread out, the hash path
+def test_neighbour_stats_and_close_pairs_match_brute_force(scale):
+    rng = np.random.default_rng(int(scale * 10))
+    n = 120
+    pos = rng.normal(size=(n, 3)) * scale
+    pos[1] = pos[0]  # coincident
+    head = rng.normal(size=(n, 3))
+    active = rng.random(n) > 0.15
+    link, local = 2.5, 1.5
+    st = swarm.neighbour_stats(pos, head, active, link, local)
+    p = pos[active]
+    d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    nn = d.min(axis=1)
+    np.testing.assert_allclose(st.nn_m, np.where(nn < link, nn, np.inf))
+    assert st.n_groups == _brute_groups(p, link) == swarm.count_groups(pos, active, link)
+    assert close_pair_count(pos, active, 0.7) == int((np.triu(d < 0.7, 1)).sum())
+    h = head[active] / np.linalg.norm(head[active], axis=1, keepdims=True)
+    near = d < local
+    want = np.linalg.norm(near.astype(float) @ h + h, axis=1) / (1 + near.sum(axis=1))
+    want[near.sum(axis=1) == 0] = np.nan
+    np.testing.assert_allclose(st.local_order, want, atol=1e-12)

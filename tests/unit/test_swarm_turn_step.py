@@ -171,3 +171,15 @@ def test_step_uses_the_noise_order_of_its_params():
         r = step(s0, p, Environment(), np.random.default_rng(0))
         turned = angle(s0.heading_ned, r.state.heading_ned)
         assert (turned <= p.max_turn_rad + 1e-9).all() == (order == "before_turn")
+
+
+@pytest.mark.parametrize("order", ["before_turn", "after_turn"])
+def test_the_numpy_reference_turns_as_the_kernel_does(order):
+    from gcs.swarm.reference import turn_numpy
+
+    rng = np.random.default_rng(4)
+    h, d = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
+    p = CouzinParams(noise_sd_rad=0.3, noise_order=order)
+    ours = turn_toward(h, d, p.max_turn_rad, p.noise_sd_rad, np.random.default_rng(9), noise_order=order)
+    ref = turn_numpy(h, d, p, np.random.default_rng(9))
+    np.testing.assert_allclose(ours, ref, atol=1e-9)

@@ -139,9 +139,10 @@ CELL_REACH = 2
 
 
 @njit(cache=True)
-def _scan(sp, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
+def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     """Add the pairs (t, s), s in the row ranges [ranges[k, 0], ranges[k, 1]), k < n_ranges,
-    of rows of sp (position, unit heading) to the zone sums acc of both agents.
+    of rows of sp (position, unit heading) to the zone sums acc of both agents; qh holds
+    the rows' unit headings in fixed point (``_quantise``), converted once per step.
 
     Each pair is seen from both sides at once: x_st = -x_ts exactly in floating point, and
     the fixed-point quantisation is odd (truncation toward zero), so each side gets exactly
@@ -180,14 +181,14 @@ def _scan(sp, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
             elif d2 < ro2:  # orientation: d_o = sum v_j
                 if t_sees:
                     acc[t, 1] += 1
-                    acc[t, 6] += int(sp[s, 3] * _FIX)
-                    acc[t, 7] += int(sp[s, 4] * _FIX)
-                    acc[t, 8] += int(sp[s, 5] * _FIX)
+                    acc[t, 6] += qh[s, 0]
+                    acc[t, 7] += qh[s, 1]
+                    acc[t, 8] += qh[s, 2]
                 if s_sees:
                     acc[s, 1] += 1
-                    acc[s, 6] += int(hx * _FIX)
-                    acc[s, 7] += int(hy * _FIX)
-                    acc[s, 8] += int(hz * _FIX)
+                    acc[s, 6] += qh[t, 0]
+                    acc[s, 7] += qh[t, 1]
+                    acc[s, 8] += qh[t, 2]
             else:  # attraction: d_a = sum x_ij
                 if t_sees:
                     acc[t, 2] += 1
@@ -281,6 +282,18 @@ def _gather(pos, unit_h, order):
 
 
 @njit(cache=True)
+def _quantise(sp):
+    """(m, 3) int64: the unit headings of the rows sp[:, 3:6] in fixed point."""
+    m = sp.shape[0]
+    qh = np.empty((m, 3), dtype=np.int64)
+    for s in range(m):
+        qh[s, 0] = int(sp[s, 3] * _FIX)
+        qh[s, 1] = int(sp[s, 4] * _FIX)
+        qh[s, 2] = int(sp[s, 5] * _FIX)
+    return qh
+
+
+@njit(cache=True)
 def _finish_all(order, acc, unit_h, include_self, normalise, out):
     for t in range(order.shape[0]):
         _finish(order[t], acc[t], unit_h, include_self, normalise, out)
@@ -294,12 +307,13 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     idx = np.flatnonzero(active)
     m = idx.shape[0]
     sp = _gather(pos, unit_h, idx)
+    qh = _quantise(sp)
     acc = np.zeros((m, 12), dtype=np.int64)
     ranges = np.empty((1, 2), dtype=np.int64)
     for t in range(m):
         ranges[0, 0] = t + 1
         ranges[0, 1] = m
-        _scan(sp, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
+        _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
     _finish_all(idx, acc, unit_h, include_self, normalise, out)
 
 
@@ -366,6 +380,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     if start.shape[0] > 0:
         # rows in cell order, so the scan reads memory in sequence
         sp = _gather(pos, unit_h, order)
+        qh = _quantise(sp)
         acc = np.zeros((m_all, 12), dtype=np.int64)
         ny = dims[1]
         nz = dims[2]
@@ -386,7 +401,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                         ranges[nr, 0] = s0
                         ranges[nr, 1] = s1
                         nr += 1
-            _scan(sp, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+            _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
         _finish_all(order, acc, unit_h, include_self, normalise, out)
         return
     # a sparse, spread-out swarm: a spatial hash instead of a dense grid (rows in index order)
@@ -395,6 +410,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     # visited once, from the smaller row (adjacency of cells is symmetric; a hash collision
     # only adds rows that are out of range anyway)
     sp = _gather(pos, unit_h, horder)
+    qh = _quantise(sp)
     acc = np.zeros((m_all, 12), dtype=np.int64)
     buckets = np.empty(27, dtype=np.int64)
     ranges = np.empty((27, 2), dtype=np.int64)
@@ -409,7 +425,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                 ranges[nr, 0] = s0
                 ranges[nr, 1] = hstart[b + 1]
                 nr += 1
-        _scan(sp, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+        _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
     _finish_all(horder, acc, unit_h, include_self, normalise, out)
 
 

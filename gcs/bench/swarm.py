@@ -206,7 +206,7 @@ def main(quick: bool = False) -> int:
                     misses.append((n, zone))
             print(f"{n:>6} {zone:>6} {t_ours * 1e3:>10.3f} {rate:>13.0f} {cpu_rate:>8.0f} {t_np * 1e3:>10.3f} "
                   f"{t_np / t_ours:>7.1f}x  {k_ours}/{k_np}  {mark}")
-    steps = 20 if quick else 100
+    steps = 100 if quick else 300  # a 10 s (30 s) run: spawn and summary amortised as in real use
     r = runner_vs_bare(steps=steps, kdtree_steps=3 if quick else 10)
     print(f"N=10000 small zones, CPU ms/step over {steps} steps: swarmgcs run (kinematic) {r['run_ms']:.1f}, "
           f"bare step {r['bare_ms']:.1f} (same trajectory: {r['same_trajectory']}), "

@@ -9,7 +9,7 @@ import pytest
 from gcs import swarm
 from gcs.swarm.metrics import close_pair_count
 from gcs.types import CouzinParams, Environment, SwarmState
-from scenarios.metrics import (
+from gcs.loop.metrics import (
     NEIGHBOUR_METRICS_EVERY_N,
     TIMESERIES_COLUMNS,
     MetricsRecorder,

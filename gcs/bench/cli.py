@@ -7,7 +7,7 @@ import importlib
 
 # name -> module exposing ``main(quick: bool) -> int``. Add a line to add a benchmark.
 BENCHES: dict[str, str] = {
-    "swarm": "gcs.bench.swarm",
+    "swarm": "scenarios.bench",  # gcs.bench.swarm, then the runner at N = 10 000
     "vehicles": "vehicles.bench",
     "console": "gcs.bench.console",
     "loop": "gcs.bench.loop",

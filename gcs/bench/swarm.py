@@ -6,10 +6,9 @@ figure is the median over the steps timed. Zones: "paper" r_r=1, dr_o=2, dr_a=14
 CouzinParams defaults, inside the range Couzin et al. 2002 explore: dr_o in 0..15, dr_a
 in 0..15) and "small" r_r=1, dr_o=1, dr_a=2 (a dense swarm's local view).
 
-Then, at N = 10 000 with small zones, the path users take: ``swarmgcs run``'s kinematic
-backend (model, metrics, recording) per step, against the bare model step on the same
-trajectory and a plain scipy cKDTree reference step (``step_ckdtree``), side by side in CPU
-time. scipy is a dev dependency; without it the reference column says so.
+``step_ckdtree`` is the plain scipy cKDTree reference step that ``swarmgcs bench swarm`` sets
+beside the runner (``scenarios.bench``, which runs this benchmark first: the runner lives in
+``scenarios``, and ``gcs`` never imports it). scipy is a dev dependency.
 """
 
 from __future__ import annotations
@@ -26,7 +25,7 @@ from gcs.swarm import step
 from gcs.swarm.reference import step_numpy, turn_numpy
 from gcs.types import CouzinParams, Environment, SwarmState
 
-__all__ = ["main", "runner_vs_bare", "step_ckdtree"]
+__all__ = ["DENSITY", "ZONES", "main", "step_ckdtree"]
 
 DENSITY = 0.1  # agents per m^3 (mean spacing about 2.2 m)
 SIZES = (16, 100, 1000, 10_000)
@@ -114,48 +113,6 @@ def step_ckdtree(pos: np.ndarray, heading: np.ndarray, params: CouzinParams,
     return pos + params.speed_m_s * params.tau_s * new, new
 
 
-def runner_vs_bare(n: int = 10_000, steps: int = 60, kdtree_steps: int = 10) -> dict[str, float]:
-    """CPU ms per step: ``swarmgcs run``'s kinematic backend on a free-space scenario (small
-    zones, spawn at DENSITY), the bare ``gcs.swarm.step`` over the same trajectory (same
-    spawn and seed, no operator: the same states), and ``step_ckdtree`` from the spawn."""
-    from scenarios.config import scenario_from_mapping
-    from scenarios.kinematic import run_kinematic, spawn_state
-
-    small = ZONES["small"]
-    values = {"run": {"duration_s": steps * small.tau_s, "seed": 1, "record_trajectories": False},
-              "vehicles": {"count": n}, "swarm": {"r_r": small.r_r, "dr_o": small.dr_o, "dr_a": small.dr_a},
-              "spawn": {"density": DENSITY}}
-    scenario = scenario_from_mapping(values)
-    warm = scenario_from_mapping({**values, "run": {**values["run"], "duration_s": 3 * small.tau_s}})
-    run_kinematic(warm)  # numba kernels loaded before timing
-    c0 = time.process_time()
-    result = run_kinematic(scenario)
-    run_ms = 1e3 * (time.process_time() - c0) / steps
-    rng = np.random.default_rng(scenario.seed)
-    state = spawn_state(scenario, rng)
-    env = scenario.environment
-    c0 = time.process_time()
-    for _ in range(steps):
-        state = step(state, scenario.couzin, env, rng).state
-    bare_ms = 1e3 * (time.process_time() - c0) / steps
-    same = bool(np.array_equal(state.pos_ned, result.final_state.pos_ned))
-    out = {"run_ms": run_ms, "bare_ms": bare_ms, "same_trajectory": same,
-           "every_k": result.metrics["neighbour_metrics_every_k"], "kdtree_ms": float("nan")}
-    try:
-        import scipy  # noqa: F401
-    except ImportError:
-        return out
-    rng = np.random.default_rng(2)
-    state = spawn_state(scenario, np.random.default_rng(scenario.seed))
-    pos, head = np.array(state.pos_ned), np.array(state.heading_ned)
-    step_ckdtree(pos, head, scenario.couzin, rng)
-    c0 = time.process_time()
-    for _ in range(kdtree_steps):
-        pos, head = step_ckdtree(pos, head, scenario.couzin, rng)
-    out["kdtree_ms"] = 1e3 * (time.process_time() - c0) / kdtree_steps
-    return out
-
-
 def cold_compile_s() -> float:
     """Seconds for a fresh process to import gcs.swarm and run every kernel once with an
     empty numba cache (what CI pays on its first run)."""
@@ -206,15 +163,6 @@ def main(quick: bool = False) -> int:
                     misses.append((n, zone))
             print(f"{n:>6} {zone:>6} {t_ours * 1e3:>10.3f} {rate:>13.0f} {cpu_rate:>8.0f} {t_np * 1e3:>10.3f} "
                   f"{t_np / t_ours:>7.1f}x  {k_ours}/{k_np}  {mark}")
-    steps = 100 if quick else 300  # a 10 s (30 s) run: spawn and summary amortised as in real use
-    r = runner_vs_bare(steps=steps, kdtree_steps=3 if quick else 10)
-    print(f"N=10000 small zones, CPU ms/step over {steps} steps: swarmgcs run (kinematic) {r['run_ms']:.1f}, "
-          f"bare step {r['bare_ms']:.1f} (same trajectory: {r['same_trajectory']}), "
-          f"scipy cKDTree reference {r['kdtree_ms']:.1f}; run/bare {r['run_ms'] / r['bare_ms']:.2f}x (target <= 1.5x), "
-          f"cKDTree/run {r['kdtree_ms'] / r['run_ms']:.1f}x (target >= 10x); neighbour metrics every "
-          f"{r['every_k']} steps")
-    if not (r["run_ms"] <= 1.5 * r["bare_ms"] and r["kdtree_ms"] >= 10.0 * r["run_ms"]):
-        misses.append((10_000, "run"))
     if not quick:
         print(f"cold numba compile (fresh cache, new process): {cold_compile_s():.1f} s")
     print(f"({time.perf_counter() - t_start:.1f} s; ms = median wall clock per step, (cpu) = steps/s from the "

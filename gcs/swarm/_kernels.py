@@ -817,3 +817,38 @@ def autonomy_sum(desired, alpha_u, active):
         u = _norm3(alpha_u[i, 0], alpha_u[i, 1], alpha_u[i, 2])
         total += d / (d + u) if d + u > 0.0 else 1.0
     return total, n
+
+
+@njit(cache=True)
+def close_pair_count(pos, idx, radius_m):
+    """Pairs of the agents idx closer than radius_m, each once: a spatial hash of radius_m
+    cells, the 27 cells around each agent looked up by their hash and a bucket's agents kept
+    only if they really are in the cell asked for (so hash collisions neither duplicate nor
+    drop a pair, and no list of distinct buckets is needed). Rows in bucket order, pairs
+    (t, s > t): each pair is seen once, from its smaller row. For radii far below the spacing
+    (the minimum separation) this visits a handful of agents per agent."""
+    m = idx.shape[0]
+    if m < 2:
+        return 0
+    r2 = radius_m * radius_m
+    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
+    count = 0
+    for t in range(m):
+        i = order[t]
+        cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
+        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        for ox in range(-1, 2):
+            for oy in range(-1, 2):
+                for oz in range(-1, 2):
+                    qx, qy, qz = cx + ox, cy + oy, cz + oz
+                    b = _hash_cell(qx, qy, qz, mask)
+                    for s in range(max(start[b], t + 1), start[b + 1]):
+                        j = order[s]
+                        if cells[j, 0] != qx or cells[j, 1] != qy or cells[j, 2] != qz:
+                            continue
+                        dx = pos[j, 0] - px
+                        dy = pos[j, 1] - py
+                        dz = pos[j, 2] - pz
+                        if dx * dx + dy * dy + dz * dz < r2:
+                            count += 1
+    return count

@@ -86,8 +86,8 @@ class NeighbourStats:
 
 
 def _pairs(pos_ned: np.ndarray, heading_ned: np.ndarray | None, active: np.ndarray | None, *, scan_m: float,
-           link_m: float = 0.0, local_m: float = 0.0, close_m: float = 0.0, nn: bool = False, local: bool = False,
-           groups: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, np.ndarray]:
+           link_m: float = 0.0, local_m: float = 0.0, nn: bool = False, local: bool = False,
+           groups: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]:
     p = _kernels.as_f64(pos_ned)
     idx = np.flatnonzero(_active(len(p), active))
     m = len(idx)
@@ -100,9 +100,9 @@ def _pairs(pos_ned: np.ndarray, heading_ned: np.ndarray | None, active: np.ndarr
         _kernels.unit_rows(h, np.tile([1.0, 0.0, 0.0], (len(h), 1)), unit_h)
     else:
         unit_h = np.zeros((0, 3))
-    close, n_groups = _kernels.neighbour_pairs(p, unit_h, idx, float(scan_m), float(link_m), float(local_m),
-                                               float(close_m), nn, local, groups, nn2, acc, cnt)
-    return nn2, acc, cnt, int(close), int(n_groups), idx
+    _, n_groups = _kernels.neighbour_pairs(p, unit_h, idx, float(scan_m), float(link_m), float(local_m),
+                                           0.0, nn, local, groups, nn2, acc, cnt)
+    return nn2, acc, cnt, int(n_groups), idx
 
 
 def _local(acc: np.ndarray, cnt: np.ndarray, heading_ned: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -117,14 +117,15 @@ def count_groups(pos_ned: np.ndarray, active: np.ndarray | None, link_radius_m: 
     """Connected components of active agents, two agents linked when closer than link_radius_m."""
     if link_radius_m <= 0:
         return int(_active(len(pos_ned), active).sum())
-    return _pairs(pos_ned, None, active, scan_m=link_radius_m, link_m=link_radius_m, groups=True)[4]
+    return _pairs(pos_ned, None, active, scan_m=link_radius_m, link_m=link_radius_m, groups=True)[3]
 
 
 def close_pair_count(pos_ned: np.ndarray, active: np.ndarray | None, radius_m: float) -> int:
     """Pairs of active agents closer than radius_m (each pair once)."""
     if radius_m <= 0:
         return 0
-    return _pairs(pos_ned, None, active, scan_m=radius_m, close_m=radius_m)[3]
+    p = _kernels.as_f64(pos_ned)
+    return int(_kernels.close_pair_count(p, np.flatnonzero(_active(len(p), active)), float(radius_m)))
 
 
 def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray | None,
@@ -135,7 +136,7 @@ def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray
     n_active = int(_active(len(pos_ned), active).sum())
     if radius_m <= 0:
         return np.full(n_active, np.nan)
-    _, acc, cnt, _, _, idx = _pairs(pos_ned, heading_ned, active, scan_m=radius_m, local_m=radius_m, local=True)
+    _, acc, cnt, _, idx = _pairs(pos_ned, heading_ned, active, scan_m=radius_m, local_m=radius_m, local=True)
     return _local(acc, cnt, heading_ned, idx)
 
 
@@ -145,7 +146,7 @@ def neighbour_stats(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.nda
     the groups under ``link_radius_m``, in one cell-list pass (O(N) for a bounded density,
     what the scenario recorder uses every measured tick)."""
     scan = max(float(link_radius_m), float(local_radius_m))
-    nn2, acc, cnt, _, groups, idx = _pairs(pos_ned, heading_ned, active, scan_m=scan, link_m=link_radius_m,
+    nn2, acc, cnt, groups, idx = _pairs(pos_ned, heading_ned, active, scan_m=scan, link_m=link_radius_m,
                                             local_m=local_radius_m, nn=True, local=True, groups=True)
     return NeighbourStats(np.sqrt(nn2), _local(acc, cnt, heading_ned, idx), groups)
 

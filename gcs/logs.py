@@ -36,6 +36,21 @@ _STDERR_HANDLER = "swarmgcs-stderr"
 _FILE_HANDLER = "swarmgcs-file"
 
 
+class _CurrentStderr(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is at the time (a test's capture, a redirected child)."""
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
 def parse_level(text: str) -> int:
     """``"info"`` -> ``logging.INFO``; raises ``ValueError`` naming the levels."""
     if text.lower() not in LEVELS:
@@ -83,7 +98,7 @@ def setup(level: str | None = None, *, stderr: bool = True) -> int:
     if old is not None:
         root.removeHandler(old)
     if stderr:
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _CurrentStderr()
         handler.set_name(_STDERR_HANDLER)
         handler.setLevel(numeric)
         handler.setFormatter(logging.Formatter(FORMAT))

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from gcs.logs import run_log
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sweep", type=Path, help="sweep file (see docs/scenarios.md, 'Sweeps')")
@@ -26,8 +28,10 @@ def run(args: argparse.Namespace) -> int:
     except SweepError as exc:
         print(f"swarmgcs sweep: {exc}", file=sys.stderr)
         return 2
-    records = run_sweep(plan, args.out, scheduler=args.scheduler, workers=args.workers,
-                        log=lambda line: print(line, flush=True))
+    args.out.mkdir(parents=True, exist_ok=True)
+    with run_log(args.out):  # DIR/swarmgcs.log, local workers included
+        records = run_sweep(plan, args.out, scheduler=args.scheduler, workers=args.workers,
+                            log=lambda line: print(line, flush=True))
     failed = sum(r["status"] != "ok" for r in records)
     print(f"sweep: wrote {args.out}/results.csv ({len(records)} rows, {failed} failed) and summary.png")
     return 1 if failed else 0

@@ -33,6 +33,7 @@ import csv
 import hashlib
 import itertools
 import json
+import logging
 import math
 import os
 import sys
@@ -51,6 +52,8 @@ from scenarios.catalog import shipped_names, shipped_path
 from scenarios.config import ScenarioError, load_scenario, read_text_file
 
 __all__ = ["SweepPlan", "SweepError", "load_sweep", "run_point", "run_sweep", "write_results"]
+
+log = logging.getLogger(__name__)
 
 SWEEP_KEYS = {"scenario", "mode", "samples", "seed", "metric", "fixed", "grid", "random"}
 
@@ -161,9 +164,11 @@ def run_point(scenario_path: str, overrides: dict[str, Any]) -> dict[str, Any]:
 
         result = run_kinematic(load_scenario(scenario_path, overrides))
         metrics = {k: v for k, v in result.metrics.items() if isinstance(v, (bool, int, float, str)) or v is None}
+        log.info("point %s: ok", json.dumps(overrides, default=str, sort_keys=True))
         return {"status": "ok", "error": "", "metrics": metrics}
     except Exception as exc:  # noqa: BLE001 - the sweep records every failure instead of dying
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        log.warning("point %s: failed: %s", json.dumps(overrides, default=str, sort_keys=True), last)
         return {"status": "failed", "error": last, "metrics": {}}
 
 

@@ -91,3 +91,18 @@ def test_bad_log_level_is_usage_error(capsys: pytest.CaptureFixture[str]) -> Non
     with pytest.raises(SystemExit) as exc:
         cli.main(["--log-level", "loud", "run", "milling"])
     assert exc.value.code == 2
+
+
+def test_sweep_workers_append_to_the_sweep_log(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(logs.ENV_FILE, raising=False)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('scenario = "milling"\n[fixed]\n"run.duration_s" = 0.5\n"vehicles.count" = 4\n'
+                     '[grid]\n"run.seed" = [1, 2]\n')
+    out = tmp_path / "out"
+    try:
+        assert cli.main(["sweep", str(sweep), "--out", str(out), "--workers", "1"]) == 0
+    finally:
+        logs.setup("warning")
+    lines = [ln for ln in (out / logs.LOG_NAME).read_text().splitlines() if "scenarios.sweep: point" in ln]
+    assert len(lines) == 2, lines  # one per point, written by the worker processes
+    assert all("MainProcess" not in ln for ln in lines)

@@ -1,5 +1,6 @@
 """End to end: ``swarmgcs console --embedded 3 --model point`` as the CLI builds it, driven by
-keys: arm, take off, start the swarm, change α, quit (lands, stops the vehicles' processes)."""
+keys: arm, take off, start the swarm (each confirmed), change α, one vehicle leaves the swarm and
+rejoins it, quit (lands, stops the vehicles' processes)."""
 
 from __future__ import annotations
 
@@ -15,11 +16,8 @@ from console_fakes import wait_for
 from gcs.console import cli, make_console
 from gcs.console.port import PortStatus
 from gcs.console.proc_port import ProcessPort
-from gcs.console.screens import ConsoleScreen
+from gcs.console.screens import ConfirmAction, ConsoleScreen
 from gcs.console.widgets import FleetGrid
-
-PORT_OFFSET = 12000 + (os.getpid() % 50) * 20  # away from PX4's own ports: no port lock needed
-
 
 def _processes_with(text: str) -> list[int]:
     found = []
@@ -34,16 +32,16 @@ def _processes_with(text: str) -> list[int]:
     return found
 
 
-def _args(tmp_path: Path, *extra: str) -> argparse.Namespace:
+def _args(tmp_path: Path, offset: int, *extra: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
     return parser.parse_args(["--embedded", "3", "--model", "point", "--speed-factor", "3", "--takeoff-alt", "4",
-                              "--port-offset", str(PORT_OFFSET), "--out", str(tmp_path), *extra])
+                              "--port-offset", str(offset), "--out", str(tmp_path), *extra])
 
 
 @pytest.mark.slow
-async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> None:
-    cfg, settings, run_dir = cli.build(_args(tmp_path))
+async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port_offset: int) -> None:
+    cfg, settings, run_dir = cli.build(_args(tmp_path, port_offset))
     # PX4 disarms an armed vehicle that does not take off within COM_DISARM_PRFLT (10 s, sim time);
     # on a busy CI box the key presses may be slower than that at this speed factor
     cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", 20.0),))
@@ -57,8 +55,11 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
             await port.wait_ready(90.0)
             grid = screen.query_one(FleetGrid)
             await wait_for(pilot, lambda: len(grid.rows_shown) == 3, timeout_s=20.0, what="3 rows")
-            for key, verb, timeout in (("A", "arm_all", 20.0), ("T", "takeoff_all", 60.0), ("S", "start_swarm", 30.0)):
+            for key, verb, timeout in (("ctrl+a", "arm_all", 20.0), ("ctrl+t", "takeoff_all", 60.0),
+                                       ("ctrl+s", "start_swarm", 30.0)):
                 await pilot.press(key)
+                await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what=f"{verb}: y/n")
+                await pilot.press("y")
                 await wait_for(pilot, lambda v=verb: v in screen.last_result, timeout_s=timeout, what=verb)
                 assert screen.last_result[verb].ok, screen.last_result[verb].describe()
             def members() -> bool:
@@ -77,6 +78,18 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
             await wait_for(pilot, lambda: abs(port.latest().tuning.alpha - 4.9) < 1e-9, what="alpha 4.9 in the loop")
             await wait_for(pilot, lambda: np.linalg.norm(port.latest().fleet.vel_ned, axis=1).mean() > 1.0,
                            timeout_s=30.0, what="the swarm flying (mean speed > 1 m/s)")
+            # sysid 2 leaves the swarm (through the loop's process) and rejoins it
+            await pilot.press("j", "j", "i")
+            await wait_for(pilot, lambda: "leave" in screen.last_result, timeout_s=20.0, what="leave ACK")
+            assert screen.last_result["leave"].ok, screen.last_result["leave"].describe()
+            await wait_for(pilot, lambda: port.latest().excluded == (2,) and not port.latest().members[1]
+                           and bool(port.latest().members[[0, 2]].all()), what="sysid 2 out of the swarm")
+            assert "leave swarm ✓" in grid.notes[2].plain and "out" in grid.notes[2].plain
+            await pilot.press("p")
+            await wait_for(pilot, lambda: "rejoin" in screen.last_result, timeout_s=30.0, what="rejoin ACK")
+            assert screen.last_result["rejoin"].ok, screen.last_result["rejoin"].describe()
+            await wait_for(pilot, lambda: port.latest().excluded == () and bool(port.latest().members.all()),
+                           timeout_s=20.0, what="sysid 2 back in the swarm")
             await pilot.press("g")  # keyboard operator: engage the left hand, in the loop's process
             await wait_for(pilot, lambda: port.source.last_pair is not None and port.source.last_pair.left.engaged,
                            what="left hand engaged")
@@ -88,7 +101,7 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path) -> N
     assert port.quit_result is not None and port.quit_result.action == "land" and port.quit_result.ok
     assert port._proc.exitcode == 0  # the loop's process ended
     # and the vehicles' processes too (the launcher and its workers)
-    assert _processes_with(f"--port-offset {PORT_OFFSET} ") == []
-    assert _processes_with(f'"port_offset": {PORT_OFFSET},') == []
+    assert _processes_with(f"--port-offset {port_offset} ") == []
+    assert _processes_with(f'"port_offset": {port_offset},') == []
     log = (run_dir / "operator.jsonl").read_text()
     assert '"verb":"start_swarm"' in log and "α 5 → 4.9" in log

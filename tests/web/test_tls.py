@@ -16,9 +16,13 @@ from cryptography import x509
 from cryptography.hazmat.primitives.serialization import Encoding
 
 from gcs import cli
+from gcs.frames import GeoPoint
+from gcs.loop import Gcs, GcsConfig, LinkConfig, LoopConfig
+from gcs.types import CouzinParams, Tuning
 from gcs.web.server import start_web
 from gcs.web.tls import TlsError, ensure_self_signed, resolve_tls, server_context, spki_sha256_b64
-from web_helpers import ENV, Stack, next_of
+from px4_contract import DEFAULT_HOME
+from web_helpers import ENV, next_of
 
 NAME = "swarmgcs.test"  # resolved to 127.0.0.1 by Chromium's resolver rules; not a "potentially trustworthy" name
 
@@ -49,15 +53,20 @@ def test_bad_certificate_input_is_one_line(tmp_path: Path, capsys: pytest.Captur
     assert len(err) == 1 and err[0].startswith("swarmgcs view: ") and "junk.pem" in err[0]
 
 
-async def test_https_page_is_a_secure_context_and_wss_streams(stack: Stack, chromium_path: str,
+async def test_https_page_is_a_secure_context_and_wss_streams(port_offset: int, chromium_path: str,
                                                              tmp_path: Path) -> None:
+    """A Gcs of its own with no vehicles (frames flow on the server's timer all the same), one
+    server over HTTPS and one over plain HTTP for contrast."""
     playwright_api = pytest.importorskip("playwright.async_api")
     files = ensure_self_signed(tmp_path / "tls")
-    # a second server on the stack's loop, this one with TLS
-    secure = stack.call(lambda: start_web(stack.gcs, "127.0.0.1", 0, environment=ENV,
-                                          ssl_context=server_context(files)), 20.0)
+    config = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=port_offset), loop=LoopConfig(seed=0),
+                       reference=GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m))
+    gcs = Gcs.open(config, params=CouzinParams(), environment=ENV, tuning=Tuning(1.0, 1.0, 0.5), source=None)
+    await gcs.start()
+    secure = await start_web(gcs, "127.0.0.1", 0, environment=ENV, ssl_context=server_context(files))
+    plain = await start_web(gcs, "127.0.0.1", 0, environment=ENV)
     try:
-        assert secure.url.startswith("https://")
+        assert secure.url.startswith("https://") and plain.url.startswith("http://")
         # a client that trusts exactly this certificate's fingerprint gets frames over WSS
         pin = aiohttp.Fingerprint(hashlib.sha256(x509.load_pem_x509_certificate(files.cert.read_bytes())
                                                  .public_bytes(Encoding.DER)).digest())
@@ -75,7 +84,7 @@ async def test_https_page_is_a_secure_context_and_wss_streams(stack: Stack, chro
                                                               args=flags, bypass_csp=True)
             try:
                 page = ctx.pages[0] if ctx.pages else await ctx.new_page()
-                await page.goto(f"http://{NAME}:{stack.web.port}/", timeout=20_000)  # the same page over HTTP
+                await page.goto(f"http://{NAME}:{plain.port}/", timeout=20_000)  # the same page over HTTP
                 assert await page.evaluate("window.isSecureContext") is False
                 await page.goto(f"https://{NAME}:{secure.port}/", timeout=20_000)
                 assert await page.evaluate("window.isSecureContext") is True
@@ -85,4 +94,6 @@ async def test_https_page_is_a_secure_context_and_wss_streams(stack: Stack, chro
             finally:
                 await ctx.close()
     finally:
-        stack.call(secure.close, 20.0)
+        await secure.close()
+        await plain.close()
+        await gcs.close()

@@ -106,3 +106,10 @@ def test_sweep_workers_append_to_the_sweep_log(tmp_path: Path, monkeypatch: pyte
     lines = [ln for ln in (out / logs.LOG_NAME).read_text().splitlines() if "scenarios.sweep: point" in ln]
     assert len(lines) == 2, lines  # one per point, written by the worker processes
     assert all("MainProcess" not in ln for ln in lines)
+
+
+def test_vr_without_openvr_names_the_extra(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(sys.modules, "openvr", None)
+    assert cli.main(["vr", "probe"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "needs the [vr] extra: pip install 'swarmgcs[vr]'" in err[0]

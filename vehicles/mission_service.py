@@ -24,6 +24,7 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
 if TYPE_CHECKING:
     from vehicles.link import MavLink
     from vehicles.commander import Commander
+    from vehicles.world import World
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -71,13 +72,14 @@ class MissionHost(Protocol):
     slot: int
     sysid: int
     commander: Commander
-    fleet: Any  # has ``counters[slot].not_for_us``
+    world: World  # the simulation's state, counters and geodetic helpers
 
     @property
     def t(self) -> float: ...
     def pos(self) -> Any: ...
     def yaw(self) -> float: ...
     def links(self) -> list[MavLink]: ...
+    def home_alt_amsl(self) -> float: ...
 
 
 class MissionService:
@@ -91,7 +93,7 @@ class MissionService:
     # ---------------------------------------------------------------- incoming
     def handle(self, link: MavLink, msg) -> None:
         if msg.target_system not in (0, self.v.sysid) or msg.target_component not in MISSION_COMPONENTS:
-            self.v.fleet.counters[self.v.slot].not_for_us += 1
+            self.v.world.counters[self.v.slot].not_for_us += 1
             return
         mid = msg.get_msgId()
         t = self.v.t
@@ -136,10 +138,10 @@ class MissionService:
         if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
                 return MavResult.DENIED
-            center = tuple(v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
+            center = tuple(v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
         else:
             center = old.center_ne if old else (float(pos[0]), float(pos[1]))
-        down = float(v.fleet.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
+        down = float(v.world.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
             old.down_m if old else float(pos[2]))
         if max(abs(center[0] - pos[0]), abs(center[1] - pos[1]), abs(down - pos[2])) > 1.0e4:
             return MavResult.DENIED
@@ -186,15 +188,15 @@ class MissionService:
         plan = self.server.plans[mtype]
         if mtype == MavMissionType.FENCE:
             def to_ne(lat: float, lon: float) -> tuple[float, float]:
-                ned = v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)
+                ned = v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)
                 return float(ned[0]), float(ned[1])
             fence = geofence.build_fence(_vertices(plan), to_ne)
             c.fence = None if fence.empty else fence
             c.geofence_active = False
             c.events.append(f"geofence: {len(fence.polygons)} polygons, {len(fence.circles)} circles")
         elif mtype == MavMissionType.MISSION:
-            legs = legs_from_items(plan, lambda lat, lon, alt: v.fleet.geodetic_to_ned(v.slot, lat, lon, alt),
-                                   v.fleet.home_alt_amsl(v.slot))
+            legs = legs_from_items(plan, lambda lat, lon, alt: v.world.geodetic_to_ned(v.slot, lat, lon, alt),
+                                   v.home_alt_amsl())
             c.mission_legs = legs or None
             if c.mode == c.mode.AUTO_MISSION:
                 if legs:

@@ -11,7 +11,9 @@ Return, Land or Hold; Position/Altitude/Manual need an RC the swarm does not hav
 Disarm drop the vehicle), NAV_DLL_ACT (on loss of the GCS link: Hold, Return or Land; 0 = no action
 is PX4's default, 5/6 terminate/disarm), GF_ACTION (on a fence breach: Hold, Return or Land; 0 none
 and 1 warning only do nothing, 4 terminate drops it), and that the scenario's fence lives in the
-vehicle when the scenario has one. ``policy.values`` are what the GCS sets before it checks.
+vehicle when the scenario has one. ``policy.values`` are what the GCS sets before it checks,
+for each failsafe parameter whose value on the vehicle would not fail safe (``already_safe``): an
+operator's own safe choice (COM_OBL_RC_ACT = Land where the policy says Hold) is left alone.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from dataclasses import dataclass, field
 
 from px4_contract import DllAction, GeofenceAction, OffboardLossAction
 
-__all__ = ["FAILSAFE_PARAMS", "FenceStatus", "PreflightPolicy", "PreflightReport", "Verdict", "evaluate"]
+__all__ = ["FAILSAFE_PARAMS", "FenceStatus", "PreflightPolicy", "PreflightReport", "Verdict", "already_safe",
+           "evaluate"]
 
 FAILSAFE_PARAMS = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "NAV_DLL_ACT", "GF_ACTION")
 SAFE_OFFBOARD_LOSS = frozenset({OffboardLossAction.RETURN, OffboardLossAction.LAND, OffboardLossAction.HOLD})
@@ -97,6 +100,17 @@ class PreflightReport:
         first = f"sysid {bad[0].sysid}: {bad[0].reason}"
         more = f" (+{len(bad) - 1} more)" if len(bad) > 1 else ""
         return f"preflight refused: {first}{more}"
+
+
+def already_safe(name: str, value: float, policy: PreflightPolicy) -> bool:
+    """Whether the vehicle's own ``value`` of failsafe parameter ``name`` already fails safe, so the
+    GCS need not replace it with the policy's (parameters outside FAILSAFE_PARAMS: never)."""
+    if not math.isfinite(value):
+        return False
+    if name == "COM_OF_LOSS_T":
+        return 0 < value <= policy.max_offboard_loss_s
+    safe = {"COM_OBL_RC_ACT": SAFE_OFFBOARD_LOSS, "NAV_DLL_ACT": SAFE_DLL, "GF_ACTION": SAFE_GEOFENCE}.get(name)
+    return safe is not None and value == int(value) and int(value) in safe
 
 
 def _action(value: float | None, enum_type: type[enum.IntEnum]) -> str:

@@ -15,7 +15,8 @@ from collections.abc import Sequence
 
 from gcs.link import Link
 from gcs.link import mission
-from gcs.loop.preflight import FAILSAFE_PARAMS, FenceStatus, PreflightPolicy, PreflightReport, Verdict, evaluate
+from gcs.loop.preflight import (FAILSAFE_PARAMS, FenceStatus, PreflightPolicy, PreflightReport, Verdict,
+                                already_safe, evaluate)
 from gcs.types import Environment
 from px4_contract.mavlink_enums import MavMissionType
 
@@ -76,7 +77,8 @@ async def check_vehicle(link: Link, sysid: int, environment: Environment, policy
     if policy.apply:
         for name, want in policy.values.items():
             have = values.get(name)
-            if have is not None and abs(have - want) <= 1e-6 * max(1.0, abs(want)):
+            if have is not None and (abs(have - want) <= 1e-6 * max(1.0, abs(want))
+                                     or already_safe(name, have, policy)):
                 continue
             try:
                 echoed = float(await link.param_set(sysid, name, want))

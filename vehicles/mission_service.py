@@ -24,6 +24,7 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
 if TYPE_CHECKING:
     from vehicles.link import MavLink
     from vehicles.commander import Commander
+    from vehicles.world import World
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -71,7 +72,7 @@ class MissionHost(Protocol):
     slot: int
     sysid: int
     commander: Commander
-    world: Any  # vehicles.world.World: counters[slot], geodetic_to_ned(slot, lat, lon, alt)
+    world: World  # the simulation's state, counters and geodetic helpers
 
     @property
     def t(self) -> float: ...

@@ -15,7 +15,8 @@ from collections.abc import Sequence
 
 from gcs.link import Link
 from gcs.link import mission
-from gcs.loop.preflight import FAILSAFE_PARAMS, FenceStatus, PreflightPolicy, PreflightReport, Verdict, evaluate
+from gcs.loop.preflight import (FAILSAFE_PARAMS, FenceStatus, PreflightPolicy, PreflightReport, Verdict,
+                                already_safe, evaluate)
 from gcs.types import Environment
 from px4_contract.mavlink_enums import MavMissionType
 
@@ -83,7 +84,8 @@ async def check_vehicle(link: Link, sysid: int, environment: Environment, policy
     changed: list[str] = []
     if policy.apply:
         todo = [(n, w) for n, w in policy.values.items()
-                if values.get(n) is None or abs(values[n] - w) > 1e-6 * max(1.0, abs(w))]  # type: ignore[operator]
+                if (have := values.get(n)) is None
+                or not (abs(have - w) <= 1e-6 * max(1.0, abs(w)) or already_safe(n, have, policy))]
         echoes = await asyncio.gather(*(_set(link, sysid, n, w) for n, w in todo))
         for (name, _), echoed in zip(todo, echoes, strict=True):
             if echoed is None:

@@ -143,14 +143,14 @@ async def test_after_the_gcs_is_gone_a_vehicle_pushed_out_acts_on_its_own_fence(
     """The GCS fences the vehicle and closes; a go-to beyond the fence (here straight into the
     commander, as a pilot's goto or a gust would push it) meets the vehicle's own GF_ACTION."""
     policy = PreflightPolicy(values=dict(PreflightPolicy().values) | {"GF_ACTION": 3.0})
-    fleet, gcs = await _fly(port_offset, FENCED, policy, n=1)
+    fleet, gcs = await _fly(port_offset, FENCED, policy, n=1, GF_ACTION=0)  # 0 is unsafe: the policy's 3 goes in
     try:
         assert (await gcs.arm_all()).ok and (await gcs.takeoff_all(5.0)).ok
     finally:
         await gcs.close()
     try:
         v = fleet.vehicle(1)
-        assert v.commander.fence is not None
+        assert v.commander.fence is not None and v.params["GF_ACTION"] == 3
         pos = v.pos().copy()
         assert v.commander.reposition(np.array([pos[0], 40.0, pos[2]]), 0.0, pos, v.yaw()) == 0
         t0 = fleet.sim_t

@@ -11,6 +11,7 @@ from typing import Any
 
 from gcs.extras import missing_extra
 from gcs.logs import run_log
+from gcs.loop.link_options import add_link_arguments, link_options
 from scenarios.config import SCHEMA, ScenarioError, load_scenario, parse_overrides
 
 __all__ = ["add_arguments", "run", "execute"]
@@ -32,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the plots")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--list-keys", action="store_true", help="print every scenario key with its default and exit")
+    add_link_arguments(parser)  # the sitl backend's MAVLink link
 
 
 def _print_keys() -> None:
@@ -112,9 +114,19 @@ def run(args: argparse.Namespace) -> int:
             overrides["run.seed"] = args.seed
         name = Path(args.scenario).stem
         out_dir = args.out or Path("runs") / f"{name}-{args.backend}"
+        try:
+            link = link_options(args)
+        except ValueError as exc:
+            print(f"swarmgcs run: {exc}", file=sys.stderr)
+            return 2
+        sitl_options = None
+        if args.backend == "sitl":
+            from gcs.loop.sitl_backend import SitlOptions
+
+            sitl_options = SitlOptions(link=link)
         metrics = execute(args.scenario, backend=args.backend, out_dir=out_dir, overrides=overrides,
                           speed_factor=args.speed_factor, plots=not args.no_plots, quiet=args.quiet,
-                          record_path=args.record)
+                          record_path=args.record, sitl_options=sitl_options)
     except ScenarioError as exc:
         print(f"swarmgcs run: {exc}", file=sys.stderr)
         return 2

@@ -13,7 +13,7 @@ take-off and OFFBOARD the swarm flies for a while and we print:
   median and p99 over all vehicles and ticks.
 
 Target: 256 vehicles at 20 Hz using < 25 % of the period; we measure 254, the most one MAVLink
-network can address (sysids 1..254, 255 being the GCS).
+network can address (sysids 1..254; 255 is the ground station's, QGroundControl's by convention).
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
 
 
 def main(quick: bool = False) -> int:
-    # 254, not 256: MAVLink sysids run 1..255 and 255 is ours, so one network holds at most 254
+    # 254, not 256: MAVLink sysids run 1..255 and 255 is a ground station's, so one network holds at most 254
     sizes = (16, 64) if quick else (16, 64, 254)
     fly_s = 5.0 if quick else 15.0
     offset = 3000 + (os.getpid() % 50) * 20  # beside a real SITL and other runs

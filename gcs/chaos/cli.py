@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 from gcs.chaos.runner import FAULTS, FaultOutcome, Rig, run_fault
+from gcs.loop.link_options import add_link_arguments, link_options
 
 COLUMNS = ("fault", "model", "n", "K", "flown_s", "unaccounted", "sep_breaches", "min_sep_m", "fence_exits",
            "not_safe", "ok", "wall_s")
@@ -32,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")
+    add_link_arguments(parser)
 
 
 def table(outcomes: list[FaultOutcome]) -> str:
@@ -54,10 +56,15 @@ def run(args: argparse.Namespace) -> int:
     if not 2 <= args.count <= 64 or not 0.1 <= args.speed_factor <= 20 or args.fly_s <= 0:
         print("swarmgcs chaos: --count must be 2..64, --speed-factor 0.1..20, --fly-s > 0", file=sys.stderr)
         return 2
-    rig = Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s)
+    try:
+        link = link_options(args)
+    except ValueError as exc:
+        print(f"swarmgcs chaos: {exc}", file=sys.stderr)
+        return 2
+    rig = Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s, link=link)
     plan = [(name, rig) for name in names]
     if args.f450:
-        plan.append(("loss_0", Rig(n=args.count, model="f450", speed_factor=1.0, fly_s=args.fly_s)))
+        plan.append(("loss_0", Rig(n=args.count, model="f450", speed_factor=1.0, fly_s=args.fly_s, link=link)))
     outcomes: list[FaultOutcome] = []
     for name, r in plan:
         o = asyncio.run(run_fault(name, r))

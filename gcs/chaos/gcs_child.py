@@ -11,10 +11,12 @@ from pathlib import Path
 
 from gcs.chaos.runner import Rig, _open, bring_up
 from gcs.logs import setup_from_env
+from gcs.link.config import LinkOptions
 
 
 async def main_async(cfg: dict) -> int:
-    rig = Rig(n=cfg["n"], model=cfg["model"], speed_factor=cfg["speed_factor"], offset=cfg["offset"])
+    rig = Rig(n=cfg["n"], model=cfg["model"], speed_factor=cfg["speed_factor"], offset=cfg["offset"],
+              link=LinkOptions(**cfg.get("link", {})))
     try:
         out_dir = Path(cfg["out_dir"]) if cfg.get("out_dir") else None
         async with _open(rig, cfg["offset"], out_dir=out_dir) as gcs:

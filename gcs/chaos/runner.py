@@ -17,6 +17,7 @@ asserts: the tests in ``tests/chaos`` and ``swarmgcs chaos`` read the outcome.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 import shutil
@@ -41,6 +42,7 @@ from gcs.chaos.wire import (
 )
 from gcs.frames import GeoPoint
 from gcs.link import EventKind, LinkConfig
+from gcs.link.config import LinkOptions
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import Gcs, GcsConfig, LoopConfig, LoopSnapshot
@@ -81,6 +83,7 @@ class Rig:
     offset: int | None = None  # port offset; None: a port block held while the fault runs
     spacing_m: float = 5.0
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
+    link: LinkOptions = LinkOptions()  # --gcs-link, --mav-sysid, --mav-compid
 
 
 @dataclass
@@ -227,7 +230,8 @@ def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None 
             out_dir: Path | None = None) -> GcsConfig:
     link = LinkConfig(host="127.0.0.1", port_offset=offset, command_attempts=attempts,
                       signing=signing,  # type: ignore[arg-type]
-                      tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
+                      tlog_dir=out_dir / "tlogs" if out_dir is not None else None,
+                      **rig.link.config_kwargs())  # type: ignore[arg-type]
     loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None)
     return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
 
@@ -409,7 +413,7 @@ async def _gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
     await asyncio.gather(*(w.start() for w in workers))
     logs = Path(tempfile.mkdtemp(prefix="swarmgcs-chaos-"))
     child = gcs_child({"n": rig.n, "model": rig.model, "speed_factor": rig.speed_factor, "offset": offset,
-                       "fly_s": 3.0, "out_dir": str(logs)})
+                       "fly_s": 3.0, "out_dir": str(logs), "link": dataclasses.asdict(rig.link)})
     try:
         await child.start(timeout_s=120.0)
         child.kill()

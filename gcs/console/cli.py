@@ -22,6 +22,7 @@ from typing import Any
 from gcs.frames import GeoPoint
 from gcs.logs import run_log
 from gcs.loop import GcsConfig, LinkConfig
+from gcs.loop.link_options import LinkOptions, add_link_arguments, link_options
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
 from gcs.types import CouzinParams, Environment, Tuning
@@ -62,6 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="run directory (default runs/console-<time>)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--port-offset", type=int, default=0, help="add this to every port (tests)")
+    add_link_arguments(parser)
     parser.add_argument("--loop-in", choices=["process", "thread"], default="process",
                         help="run the loop in a child process (default: the UI cannot delay a tick) or a thread")
     parser.add_argument("--headless", type=float, default=None, metavar="SECONDS",
@@ -97,6 +99,13 @@ def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] 
     return {"kind": kind}
 
 
+def _link_options(args: argparse.Namespace) -> LinkOptions:
+    try:
+        return link_options(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
 def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Path]:
     if args.embedded is None and not args.connect:
         raise BadInput("say where the vehicles are: --embedded N (start them) or --connect (attach)")
@@ -108,6 +117,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
         keymap, _ = resolve_keymap(getattr(args, "keymap", None))
     except KeymapError as exc:
         raise BadInput(str(exc)) from None
+    _link_options(args)  # bad --mav-sysid/--mav-compid before anything starts
     if args.web and args.web_host not in ("127.0.0.1", "localhost", "::1") and not args.allow_remote:
         raise BadInput(f"--web-host {args.web_host}: beyond loopback needs --allow-remote (control then needs a token)")
     scenario = None
@@ -136,7 +146,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     run_dir.mkdir(parents=True, exist_ok=True)
     embedded = args.embedded is not None
     link = LinkConfig(host="127.0.0.1" if embedded else "0.0.0.0", port_offset=args.port_offset,
-                      tlog_dir=run_dir / "tlogs")
+                      tlog_dir=run_dir / "tlogs", **_link_options(args).config_kwargs())  # type: ignore[arg-type]
     reference = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m) if embedded else None
     gcs = GcsConfig(link=link, loop=LoopConfig(log_path=run_dir / "ticks.jsonl", seed=seed), reference=reference,
                     speed_factor=args.speed_factor)

@@ -59,10 +59,12 @@ class Commands:
         timeout_s = core.ack_timeout(timeout_s)
         attempts = core.config.command_attempts if attempts is None else attempts
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
-        our = core.config.system_id
+        our_sys, our_comp = core.config.system_id, core.config.component_id
 
         def matches(m: MAVLinkMessage) -> bool:
-            return m.command == command and m.target_system in (0, our)
+            # PX4 sends every ACK on all its links: a ground station's ACK is not ours
+            return (m.command == command and m.target_system in (0, our_sys)
+                    and m.target_component in (0, our_comp))
 
         with core.expect(sysid, MsgId.COMMAND_ACK, matches) as inbox:
             for attempt in range(attempts):

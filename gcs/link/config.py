@@ -1,4 +1,11 @@
-"""``LinkConfig``: which ports the link binds, who it says it is, and its rates and timeouts."""
+"""``LinkConfig``: which ports the link binds, who it says it is, and its rates and timeouts.
+
+By default the link is an offboard-API client, as MAVSDK is: it binds PX4's API ports
+(14540..14549) only and leaves the GCS port (14550) to a ground station such as QGroundControl;
+``gcs_port=GCS_REMOTE`` (``--gcs-link``) opts in to the GCS link as well. Its identity is its
+own: sysid 245, compid 190 (MAV_COMP_ID_MISSIONPLANNER), not QGroundControl's 255/190; see
+docs/link.md "Beside a ground station".
+"""
 
 from __future__ import annotations
 
@@ -10,7 +17,12 @@ from gcs.link.enums import MavComponent, MsgId
 from gcs.link.transport import PortRole
 from px4_contract import API_REMOTE_BASE, GCS_REMOTE
 
-__all__ = ["LinkConfig"]
+__all__ = ["DEFAULT_COMPONENT_ID", "DEFAULT_SYSTEM_ID", "GCS_REMOTE", "LinkConfig", "LinkOptions"]
+
+# our MAVLink identity: a GCS / developer-API system id near the top of the range but not
+# QGroundControl's or MAVProxy's 255, and the component id MAVLink names for "GCS or developer API"
+DEFAULT_SYSTEM_ID = 245
+DEFAULT_COMPONENT_ID = int(MavComponent.MISSIONPLANNER)
 
 
 @dataclass(frozen=True, slots=True)
@@ -18,9 +30,9 @@ class LinkConfig:
     host: str = "0.0.0.0"
     port_offset: int = 0
     api_ports: tuple[int, ...] = tuple(range(API_REMOTE_BASE, API_REMOTE_BASE + 10))
-    gcs_port: int | None = GCS_REMOTE
-    system_id: int = 255
-    component_id: int = int(MavComponent.MISSIONPLANNER)
+    gcs_port: int | None = None  # GCS_REMOTE (14550) to take PX4's GCS link too (--gcs-link)
+    system_id: int = DEFAULT_SYSTEM_ID
+    component_id: int = DEFAULT_COMPONENT_ID
     heartbeat_hz: float = 1.0
     offboard_rate_hz: float = 20.0
     lost_after_s: float = 1.5
@@ -46,9 +58,28 @@ class LinkConfig:
             raise ValueError("LinkConfig.command_attempts must be >= 1 and command_timeout_s > 0")
         if self.lost_after_s <= 0 or self.heartbeat_hz <= 0:
             raise ValueError("LinkConfig.lost_after_s and heartbeat_hz must be > 0")
+        if not 1 <= self.system_id <= 255 or not 1 <= self.component_id <= 255:
+            raise ValueError(f"LinkConfig.system_id and component_id must be 1..255 (0 is broadcast), "
+                             f"got {self.system_id}/{self.component_id}")
+        if self.component_id == 1:
+            raise ValueError("LinkConfig.component_id 1 is the autopilot's (MAV_COMP_ID_AUTOPILOT1)")
 
     def bind_ports(self) -> list[tuple[int, PortRole]]:
         ports = [(p + self.port_offset, PortRole.API) for p in self.api_ports]
         if self.gcs_port is not None:
             ports.append((self.gcs_port + self.port_offset, PortRole.GCS))
         return ports
+
+
+@dataclass(frozen=True, slots=True)
+class LinkOptions:
+    """What an operator chooses about the link on a command line (``--gcs-link``, ``--mav-sysid``,
+    ``--mav-compid``); ``config_kwargs()`` are the matching ``LinkConfig`` fields."""
+
+    gcs_link: bool = False
+    system_id: int = DEFAULT_SYSTEM_ID
+    component_id: int = DEFAULT_COMPONENT_ID
+
+    def config_kwargs(self) -> dict[str, object]:
+        return {"gcs_port": GCS_REMOTE if self.gcs_link else None, "system_id": self.system_id,
+                "component_id": self.component_id}

@@ -44,8 +44,9 @@ class Discovery:
         core = self._core
         sysid = msg.get_srcSystem()
         msgid = msg.get_msgId()
-        if msg.get_srcComponent() != MavComponent.AUTOPILOT1 or sysid == core.config.system_id:
-            return
+        if msg.get_srcComponent() != MavComponent.AUTOPILOT1:
+            return  # not an autopilot: ourselves, a ground station, a camera ... (a vehicle whose
+            # sysid is ours, in a fleet of more than 244, is still told apart by its component)
         rec = core.vehicles.get(sysid)
         if rec is None:
             if msgid != MsgId.HEARTBEAT or msg.type == MavType.GCS or msg.autopilot == MavAutopilot.INVALID:

@@ -32,6 +32,7 @@ from gcs.link.codec import SigningConfig
 from gcs.loop.api import Gcs, GcsConfig
 from gcs.loop.metrics import MetricsRecorder, make_recorder
 from gcs.loop.lockstep import LockstepClock
+from gcs.loop.link_options import LinkOptions
 from gcs.loop.runner import LoopConfig, LoopSnapshot
 from gcs.loop.tick import TickOutput
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
@@ -55,12 +56,13 @@ class SitlOptions:
     # the GCS and the vehicles on one clock (gcs.loop.lockstep): exact rates, never a late tick,
     # as fast as the CPUs allow up to the speed factor; False: each on its own scaled wall clock
     lockstep: bool = True
+    link: LinkOptions = LinkOptions()  # --gcs-link, --mav-sysid, --mav-compid
 
 
 @dataclass(frozen=True, eq=False)
 class SitlResult:
     metrics: dict[str, Any]
-    recorder: Any  # gcs.loop.metrics.MetricsRecorder
+    recorder: MetricsRecorder  # the runner's shared recorder (same metrics as kinematic)
     bring_up: dict[str, str] = field(default_factory=dict)
 
 
@@ -124,7 +126,8 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
                        signing_key_file=options.signing_key_file,
                        lockstep=clock.address if clock is not None else None)
     signing = SigningConfig.from_key_file(options.signing_key_file) if options.signing_key_file else None
-    link_cfg = LinkConfig(port_offset=options.port_offset, tlog_dir=out_dir / "tlogs", signing=signing)
+    link_cfg = LinkConfig(port_offset=options.port_offset, tlog_dir=out_dir / "tlogs", signing=signing,
+                          **options.link.config_kwargs())  # type: ignore[arg-type]
     loop_cfg = LoopConfig(seed=scenario.seed, log_path=(out_dir / "ticks.jsonl") if options.tick_log else None)
     gcfg = GcsConfig(link=link_cfg, loop=loop_cfg, reference=ref, speed_factor=speed_factor)
     params = scenario.couzin

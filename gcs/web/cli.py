@@ -24,6 +24,7 @@ from typing import Any
 
 from gcs.frames import GeoPoint
 from gcs.loop import Gcs, GcsConfig, LinkConfig, LoopConfig
+from gcs.loop.link_options import add_link_arguments, link_options
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
 from gcs.types import CouzinParams, Environment, Tuning
 from px4_contract import DEFAULT_HOME
@@ -60,6 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--on-quit", choices=["land", "none"], default="land",
                         help="with --connect: what quitting does to a running swarm (default land)")
     parser.add_argument("--port-offset", type=int, default=0, help="add this to every MAVLink port (tests)")
+    add_link_arguments(parser)
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                         help="stop after SECONDS (tests, CI); default: until Ctrl-C")
@@ -98,6 +100,10 @@ def _check(args: argparse.Namespace) -> None:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
     if args.duration is not None and not args.duration > 0:
         raise BadInput(f"--duration: expected seconds > 0, got {args.duration}")
+    try:
+        link_options(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
 
 
 def _source(kind: str, scenario_op: dict[str, Any] | None, environment: Environment, seed: int) -> Any:
@@ -117,7 +123,8 @@ async def _serve(args: argparse.Namespace) -> int:
     ssl_context = tls_from_args(args, print_to=lambda line: print(f"view: {line}", flush=True))
     source = _source(args.operator, scenario_op, environment, seed)
     embedded = args.embedded is not None
-    link = LinkConfig(host="127.0.0.1" if embedded else "0.0.0.0", port_offset=args.port_offset)
+    link = LinkConfig(host="127.0.0.1" if embedded else "0.0.0.0", port_offset=args.port_offset,
+                      **link_options(args).config_kwargs())  # type: ignore[arg-type]
     reference = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m) if embedded else None
     config = GcsConfig(link=link, loop=LoopConfig(seed=seed), reference=reference, speed_factor=args.speed_factor)
     stop = asyncio.Event()

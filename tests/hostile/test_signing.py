@@ -20,7 +20,7 @@ from gcs.chaos.wire import _Factory
 from gcs.link import LinkConfig, SigningConfig
 from gcs.link.codec import frame_header, split_frames
 from gcs.loop import Gcs, GcsConfig
-from px4_contract import FlightMode, sitl_ports
+from px4_contract import GCS_REMOTE, FlightMode, sitl_ports
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig
 
@@ -126,7 +126,9 @@ async def _signed_flight(tmp_path: Path, offset: int):
     cfg = FleetConfig(count=2, model="point", speed_factor=K, port_offset=offset, bind_host="127.0.0.1",
                       signing_key=key)
     capture = Capture()
-    link = LinkConfig(host="127.0.0.1", port_offset=offset, signing=SigningConfig.from_key_file(key_file))
+    # both links (--gcs-link): the GCS link's frames are verified too, and replays across links are attacks
+    link = LinkConfig(host="127.0.0.1", port_offset=offset, signing=SigningConfig.from_key_file(key_file),
+                      gcs_port=GCS_REMOTE)
     gcs = Gcs.open(GcsConfig(link=link, reference=REF, speed_factor=K), params=PARAMS,
                    environment=chaos_environment(), tuning=TUNING, endpoint_factory=capture)
     return key, offset, cfg, capture, gcs

@@ -97,7 +97,7 @@ class ScriptedPeer(asyncio.DatagramProtocol):
             self.script.drop_first[cmd] = left - 1
             return
         if cmd in self.script.in_progress:
-            self.send(mavlink.MAVLink_command_ack_message(cmd, 5, 50, 0, 255, 190))
+            self.send(mavlink.MAVLink_command_ack_message(cmd, 5, 50, 0, msg.get_srcSystem(), msg.get_srcComponent()))
         result = self.script.results.get(cmd, 0)
         if cmd == mavlink.MAV_CMD_REQUEST_MESSAGE and self.script.answer_origin:
             o = self.origin
@@ -110,4 +110,5 @@ class ScriptedPeer(asyncio.DatagramProtocol):
             self.armed = msg.param1 == 1
         if cmd == mavlink.MAV_CMD_DO_SET_MODE and result == 0:
             self.custom_mode = (int(msg.param2) << 16) | (int(msg.param3) << 24)
-        self.send(mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, 255, 190))
+        self.send(mavlink.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(),
+                                                      msg.get_srcComponent()))  # to the sender, as PX4 does

@@ -27,7 +27,9 @@ import numpy as np
 
 from gcs.frames import GeoPoint
 from gcs.link import LinkConfig
+from gcs.bench.pymavlink_ref import DatagramSample, reference_cost
 from gcs.link.enums import MsgId
+from gcs.link.transport import DatagramHandler, Endpoint, PortRole, open_udp_endpoint
 from gcs.loop.api import Gcs, GcsConfig
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec, VehiclesProcess
@@ -40,6 +42,7 @@ from gcs.types import (
     Tuning,
 )
 from px4_contract import DEFAULT_HOME
+from px4_contract.port_blocks import acquire_port_block
 
 __all__ = ["main"]
 
@@ -60,6 +63,11 @@ class _PlaneOperator:
 
 
 async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
+    sample = DatagramSample()
+
+    async def sampled_endpoint(host: str, port: int, role: PortRole, handler: DatagramHandler) -> Endpoint:
+        return await open_udp_endpoint(host, port, role, sample.wrap(handler))
+
     spec = VehicleSpec(count=n, model="point", speed_factor=1.0, home=(REF.lat_deg, REF.lon_deg, REF.alt_m),
                        spacing_m=5.0, port_offset=offset, processes=1 if n <= 64 else 2)
     # the telemetry the loop needs, and little else (every message costs both processes CPU)
@@ -73,7 +81,8 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
     params = CouzinParams(tau_s=1.0 / RATE_HZ, speed_m_s=2.0)
     env = Environment(ground=True, min_separation_m=0.5)
     async with VehiclesProcess(spec, ready_timeout_s=120.0):
-        gcs = Gcs.open(cfg, params=params, environment=env, tuning=Tuning(0.5, 0.2, 0.1), source=_PlaneOperator())
+        gcs = Gcs.open(cfg, params=params, environment=env, tuning=Tuning(0.5, 0.2, 0.1), source=_PlaneOperator(),
+                       endpoint_factory=sampled_endpoint)
         async with gcs:
             await gcs.wait_for_vehicles(n, timeout_s=60.0)
             for name, step in (("arm", gcs.arm_all), ("takeoff", lambda: gcs.takeoff_all(4.0, separation_m=0.05)),
@@ -97,49 +106,79 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
             gcs.link.send_hook = on_send
             ticks_from = len(loop.tick_compute_s)
             sent0 = gcs.link.setpoints_sent
+            per0 = _sent_per_vehicle(gcs)
+            rx0, tx0 = gcs.link.rx_messages, gcs.link.tx_messages
+            sample.on = True
             cpu0, wall0 = time.process_time(), time.perf_counter()
             await gcs.clock.sleep(fly_s)
             cpu1, wall1 = time.process_time(), time.perf_counter()
+            sample.on = False
             sent1 = gcs.link.setpoints_sent
+            per1 = _sent_per_vehicle(gcs)
+            rx1, tx1 = gcs.link.rx_messages, gcs.link.tx_messages
             ticks = np.array(loop.tick_compute_s[ticks_from:])
             ticks_cpu = np.array(loop.tick_cpu_s[ticks_from:])
             members = int(gcs.snapshot().members.sum()) if gcs.snapshot() is not None else 0
             await gcs.land_all()
     period = 1.0 / RATE_HZ
     lat = np.array(latencies) if latencies else np.array([math.nan])
+    wall = wall1 - wall0
+    ref = reference_cost(sample.datagrams, rx1 - rx0, tx1 - tx0)
+    min_rate = min((per1.get(s, 0) - per0.get(s, 0)) / wall for s in per1) if per1 else math.nan
     return {
         "n": n, "members": members,
         "tick_share_median": float(np.median(ticks) / period), "tick_share_p99": float(np.quantile(ticks, 0.99) / period),
         "tick_cpu_median": float(np.median(ticks_cpu) / period), "tick_cpu_p99": float(np.quantile(ticks_cpu, 0.99) / period),
-        "cpu_share": (cpu1 - cpu0) / (wall1 - wall0),
-        "setpoint_rate_hz": (sent1 - sent0) / (wall1 - wall0) / n,
+        "cpu_share": (cpu1 - cpu0) / wall,
+        "setpoint_rate_hz": (sent1 - sent0) / wall / n, "setpoint_rate_min_hz": min_rate,
+        "rx_msgs_s": (rx1 - rx0) / wall, "tx_msgs_s": (tx1 - tx0) / wall,
+        "pymavlink_share": ref.cpu_s / wall, "pymavlink_parse_share": ref.parse_cpu_s / wall,
+        "pymavlink_pack_share": ref.pack_cpu_s / wall,
         "latency_ms_median": float(np.median(lat) * 1e3), "latency_ms_p99": float(np.quantile(lat, 0.99) * 1e3),
     }
+
+
+def _sent_per_vehicle(gcs: Gcs) -> dict[int, int]:
+    out = {}
+    for s in gcs.link.sysids():
+        rec = gcs.link.record(s)
+        if rec is not None:
+            out[s] = rec.setpoints_sent
+    return out
 
 
 def main(quick: bool = False) -> int:
     # 254, not 256: MAVLink sysids run 1..255 and 255 is a ground station's, so one network holds at most 254
     sizes = (16, 64) if quick else (16, 64, 254)
     fly_s = 5.0 if quick else 15.0
-    offset = 3000 + (os.getpid() % 50) * 20  # beside a real SITL and other runs
     print(f"GCS loop and offboard stream at {RATE_HZ:.0f} Hz, point vehicles in another process, "
           f"{fly_s:.0f} s flying per size")
     print("tick wall: the tick's wall time / period (includes waiting for a core); tick CPU: its CPU time / "
           "period; GCS CPU: the whole process (telemetry, timer) / wall")
+    print("pymavlink alone: the CPU pymavlink takes to parse the messages the GCS received (its own datagrams, "
+          "replayed) and to pack as many setpoint frames as it sent; ratio: GCS CPU / that")
+    print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     print(f"{'N':>5} {'tick wall med':>14} {'p99':>7} {'tick CPU med':>13} {'p99':>7} {'GCS CPU':>8} "
-          f"{'setpoint Hz':>12} {'target':>7} {'latency ms med':>15} {'p99':>7}")
+          f"{'setpoint Hz':>12} {'min':>6} {'target':>7} {'latency ms med':>15} {'p99':>7} {'rx msg/s':>9} "
+          f"{'pymavlink alone':>16} {'ratio':>6}")
     status = 0
     for n in sizes:
         try:
-            r = asyncio.run(_measure(n, fly_s, offset))
+            with acquire_port_block() as block:  # ports nobody else on this machine uses meanwhile
+                r = asyncio.run(_measure(n, fly_s, block.offset))
         except Exception as exc:  # noqa: BLE001 - report and go on with the next size
             print(f"{n:>5} failed: {exc}")
             status = 1
             continue
+        ratio = r["cpu_share"] / r["pymavlink_share"] if r["pymavlink_share"] > 0 else math.nan
         print(f"{n:>5} {r['tick_share_median']:>14.1%} {r['tick_share_p99']:>7.1%} {r['tick_cpu_median']:>13.1%} "
               f"{r['tick_cpu_p99']:>7.1%} {r['cpu_share']:>8.1%} "
-              f"{r['setpoint_rate_hz']:>12.2f} {RATE_HZ:>7.1f} {r['latency_ms_median']:>15.2f} "
-              f"{r['latency_ms_p99']:>7.2f}")
-        if n >= 254 and r["tick_cpu_p99"] >= 0.25:
-            print("  (above the 25 % target)")
+              f"{r['setpoint_rate_hz']:>12.2f} {r['setpoint_rate_min_hz']:>6.2f} {RATE_HZ:>7.1f} "
+              f"{r['latency_ms_median']:>15.2f} {r['latency_ms_p99']:>7.2f} {r['rx_msgs_s']:>9.0f} "
+              f"{r['pymavlink_share']:>16.1%} {ratio:>6.1f}")
+        if n >= 254 and (r["tick_cpu_p99"] >= 0.20 or r["setpoint_rate_min_hz"] < 19.5):
+            print("  (short of the 254-vehicle target: tick CPU p99 < 20 %, every vehicle >= 19.5 Hz)")
+        if n == 16 and r["cpu_share"] >= 0.05:
+            print("  (short of the 16-vehicle target: GCS under 5 % of a core)")
+    print(f"load average at end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return status

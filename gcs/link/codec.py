@@ -6,7 +6,9 @@ No ``mavutil``, no files, no globals: the dialect module is imported once, expli
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import struct
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -15,7 +17,8 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["Codec", "MAVLinkMessage", "SignatureVerifier", "SigningConfig", "encode_setpoints_v2", "mavlink", "split_frames"]
+__all__ = ["Codec", "MAVLinkMessage", "SignatureVerifier", "SigningConfig", "encode_frames_v2", "encode_setpoints_v2",
+           "mavlink", "split_frames"]
 
 MAVLinkMessage = mavlink.MAVLink_message
 """A decoded (or to-be-encoded) MAVLink message object of the common dialect."""
@@ -136,13 +139,24 @@ class Codec:
         return buf
 
     def decode(self, data: bytes) -> list[MAVLinkMessage]:
-        try:
-            msgs = self._rx.parse_buffer(data)
-        except mavlink.MAVError:
-            self.bad_packets += 1
-            return []
-        if not msgs:
-            return []
+        msgs = None
+        n = len(data)
+        if n >= 12 and data[0] == _STX_V2 and 12 + data[1] + (13 if data[2] & 0x01 else 0) == n:
+            # the usual datagram: exactly one MAVLink-2 frame. Decode it whole, without pymavlink's
+            # byte-by-byte framing state machine (a third of its cost); anything it refuses (CRC,
+            # unknown id, bad length) goes the general way below, which counts it as before
+            try:
+                msgs = [self._rx.decode(bytearray(data))]
+            except (mavlink.MAVError, struct.error):
+                msgs = None
+        if msgs is None:
+            try:
+                msgs = self._rx.parse_buffer(data)
+            except mavlink.MAVError:
+                self.bad_packets += 1
+                return []
+            if not msgs:
+                return []
         good = [m for m in msgs if m.get_msgId() >= 0]  # robust parsing yields BAD_DATA (-1)
         self.bad_packets += len(msgs) - len(good)
         if self._verifier is None:
@@ -173,13 +187,75 @@ _SPT_PAYLOAD = np.dtype([("time_boot_ms", "<u4"), ("f", "<f4", (11,)), ("type_ma
 assert _SPT_PAYLOAD.itemsize == 53
 
 
+def _x25(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/MCRF4XX (X.25) as MAVLink accumulates it, in plain Python (tables only)."""
+    for b in data:
+        tmp = b ^ (crc & 0xFF)
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+@functools.lru_cache(maxsize=16)
+def _crc_table(length: int, crc_extra: int) -> tuple[int, np.ndarray]:
+    """The X.25 checksum of a ``length``-byte frame body (the bytes after STX) followed by
+    ``crc_extra`` is an affine function of the body over GF(2): crc(x) = c0 ^ XOR_p T[p, x[p]],
+    with c0 the checksum of an all-zero body. Returns (c0, T) with T of shape (length, 256)."""
+    c0 = _x25(bytes(length) + bytes([crc_extra]))
+    bit_rows = np.zeros((length, 8), dtype=np.uint16)
+    for p in range(length):
+        for b in range(8):
+            body = bytearray(length)
+            body[p] = 1 << b
+            bit_rows[p, b] = _x25(bytes(body) + bytes([crc_extra])) ^ c0
+    values = np.arange(256)
+    table = np.zeros((length, 256), dtype=np.uint16)
+    for b in range(8):
+        table ^= np.where((values >> b) & 1, bit_rows[:, b:b + 1], 0).astype(np.uint16)
+    table.setflags(write=False)
+    return c0, table
+
+
+def encode_frames_v2(msgid: int, crc_extra: int, payloads: np.ndarray, seqs: np.ndarray, src_system: int,
+                     src_component: int) -> list[bytes]:
+    """Unsigned MAVLink-2 frames of one message type for many recipients at once: ``payloads``
+    (n, L) uint8, already truncated as MAVLink 2 wants (trailing zero bytes dropped, at least
+    one byte kept) or full length. The checksums come from ``_crc_table`` (one gather and one XOR
+    reduction for the whole batch, no per-byte loop)."""
+    n, length = payloads.shape
+    if n == 0:
+        return []
+    buf = np.empty((n, 10 + length + 2), dtype=np.uint8)
+    buf[:, 0] = _STX_V2
+    buf[:, 1] = length
+    buf[:, 2] = 0
+    buf[:, 3] = 0
+    buf[:, 4] = np.asarray(seqs) & 0xFF
+    buf[:, 5] = src_system
+    buf[:, 6] = src_component
+    buf[:, 7] = msgid & 0xFF
+    buf[:, 8] = (msgid >> 8) & 0xFF
+    buf[:, 9] = (msgid >> 16) & 0xFF
+    buf[:, 10:10 + length] = payloads
+    c0, table = _crc_table(9 + length, crc_extra)
+    crc = c0 ^ np.bitwise_xor.reduce(table[_POSITIONS[:9 + length], buf[:, 1:10 + length]], axis=1)
+    buf[:, 10 + length] = crc & 0xFF
+    buf[:, 11 + length] = crc >> 8
+    raw = buf.tobytes()
+    width = buf.shape[1]
+    return [raw[k * width:(k + 1) * width] for k in range(n)]
+
+
+_POSITIONS = np.arange(300)
+
+
 def encode_setpoints_v2(seqs: np.ndarray, src_system: int, src_component: int, time_boot_ms: int,
                         target_systems: np.ndarray, vel_ned: np.ndarray, yaw_rad: np.ndarray, type_mask: int,
                         frame: int) -> list[bytes]:
     """Unsigned MAVLink-2 SET_POSITION_TARGET_LOCAL_NED frames (velocity + yaw) for many vehicles
-    at once: the payloads are packed as one structured array and the X.25 checksums computed
-    column by column over all frames together. Byte-identical to pymavlink's ``pack`` (tested);
-    used for the offboard stream of large fleets, where per-message packing dominated the tick."""
+    at once: the payloads are packed as one structured array and checksummed together
+    (``encode_frames_v2``). Byte-identical to pymavlink's ``pack`` (tested); used for the
+    offboard stream, where per-message packing dominated the tick."""
     n = len(seqs)
     if n == 0:
         return []
@@ -191,27 +267,8 @@ def encode_setpoints_v2(seqs: np.ndarray, src_system: int, src_component: int, t
     payload["target_system"] = target_systems
     payload["target_component"] = 1
     payload["coordinate_frame"] = frame
-    buf = np.zeros((n, 10 + 53 + 2), dtype=np.uint8)
-    buf[:, 0] = 0xFD
-    buf[:, 1] = 53
-    buf[:, 4] = np.asarray(seqs, dtype=np.uint8)
-    buf[:, 5] = src_system
-    buf[:, 6] = src_component
-    buf[:, 7] = _SPT.id & 0xFF
-    buf[:, 8] = (_SPT.id >> 8) & 0xFF
-    buf[:, 9] = (_SPT.id >> 16) & 0xFF
-    buf[:, 10:63] = payload.view(np.uint8).reshape(n, 53)
-    crc = np.full(n, 0xFFFF, dtype=np.uint32)
-    for col in list(range(1, 63)) + [None]:
-        b = buf[:, col].astype(np.uint32) if col is not None else np.uint32(_SPT.crc_extra)
-        tmp = b ^ (crc & 0xFF)
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    buf[:, 63] = crc & 0xFF
-    buf[:, 64] = crc >> 8
-    raw = buf.tobytes()
-    width = buf.shape[1]
-    return [raw[k * width:(k + 1) * width] for k in range(n)]
+    return encode_frames_v2(_SPT.id, _SPT.crc_extra, payload.view(np.uint8).reshape(n, 53), seqs, src_system,
+                            src_component)
 
 
 def split_frames(data: bytes) -> Iterator[bytes]:

@@ -61,6 +61,7 @@ class LinkCore:
         self.running = False
         self.tasks: set[asyncio.Task[object]] = set()
         self.task_errors: list[str] = []
+        self.tx_messages = 0  # frames sent
 
     # ------------------------------------------------------------------ tasks
     def spawn(self, coro: Coroutine[Any, Any, object]) -> asyncio.Task[object]:
@@ -90,6 +91,7 @@ class LinkCore:
             return False
         buf = peer.codec.encode(msg)  # type: ignore[attr-defined]
         peer.endpoint.sendto(buf, peer.addr)
+        self.tx_messages += 1
         if self.tlog is not None:
             self.tlog.write(rec.sysid, tlog_time_us(self.clock.now()), buf)
         return True

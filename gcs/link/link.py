@@ -155,6 +155,16 @@ class Link:
         return self.sockets.rx_skipped
 
     @property
+    def rx_messages(self) -> int:
+        """Messages decoded (and handed to discovery)."""
+        return self.sockets.rx_messages
+
+    @property
+    def tx_messages(self) -> int:
+        """Frames sent: commands, parameters, heartbeats, setpoints."""
+        return self.core.tx_messages
+
+    @property
     def strangers_forgotten(self) -> int:
         return self.sockets.strangers_forgotten
 

@@ -113,6 +113,7 @@ class Offboard:
             if hook is not None:
                 hook(rec.sysid, time.perf_counter())
         self.setpoints_sent += len(recs)
+        core.tx_messages += len(recs)
 
     def _send_one(self, rec: VehicleRecord, now: float) -> None:
         if rec.duplicate:

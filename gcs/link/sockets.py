@@ -35,6 +35,7 @@ class Sockets:
         self.strangers_rejected = 0  # frames those parsers had refused
         self.rx_datagrams = 0
         self.rx_skipped = 0
+        self.rx_messages = 0  # decoded
 
     async def open(self) -> None:
         cfg = self._core.config
@@ -78,7 +79,9 @@ class Sockets:
                 self.forget_strangers()
             cfg = core.config
             codec = self.codecs[key] = Codec(cfg.system_id, cfg.component_id, cfg.signing, self.signing_streams)
-        for msg in codec.decode(data):
+        msgs = codec.decode(data)
+        self.rx_messages += len(msgs)
+        for msg in msgs:
             self._deliver(msg, key, ep, addr, codec, now)
 
     def forget_strangers(self) -> None:

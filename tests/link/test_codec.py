@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from gcs.link.codec import (
     Codec,
+    encode_frames_v2,
     encode_setpoints_v2,
     frame_header,
     mavlink,
@@ -47,3 +48,38 @@ def test_batch_setpoint_encoder_is_byte_identical_to_pymavlink(rows, t_ms) -> No
         assert frame == ref
     decoded = Codec().decode(b"".join(frames))
     assert [m.target_system for m in decoded] == targets.tolist()
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.binary(min_size=9, max_size=9), min_size=1, max_size=12), st.integers(1, 255),
+       st.integers(1, 255))
+def test_batch_frame_encoder_checksums_any_payload_as_pymavlink_does(payloads, sysid, compid) -> None:  # type: ignore[no-untyped-def]
+    # HEARTBEAT payloads of random bytes (9 bytes, crc_extra 50): the affine checksum table must
+    # agree with pymavlink's byte-by-byte X.25 for every byte position and value
+    rows = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), 9)
+    seqs = np.arange(len(payloads)) * 37 % 256
+    frames = encode_frames_v2(0, 50, rows, seqs, sysid, compid)
+    rx = mavlink.MAVLink(None)
+    for k, frame in enumerate(frames):
+        msg = rx.decode(bytearray(frame))  # raises on a bad checksum
+        assert (msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq()) == (sysid, compid, int(seqs[k]))
+        assert bytes(msg.get_payload()[4:]) == payloads[k]
+
+
+def test_single_frame_fast_path_decodes_as_parse_buffer_does() -> None:
+    tx = mavlink.MAVLink(None, srcSystem=3, srcComponent=1)
+    frames = [
+        mavlink.MAVLink_local_position_ned_message(123, 1.5, -2.0, -3.25, 0.5, 0.0, -0.1).pack(tx),
+        mavlink.MAVLink_heartbeat_message(2, 12, 0x81, 0x60000, 4, 3).pack(tx),
+        mavlink.MAVLink_statustext_message(4, b"hello").pack(tx),  # truncated payload, bytes field
+        mavlink.MAVLink_command_ack_message(400, 0, 0, 0, 245, 190).pack(tx),
+    ]
+    fast, slow = Codec(), mavlink.MAVLink(None)
+    slow.robust_parsing = True
+    for frame in frames:
+        (a,), (b,) = fast.decode(frame), slow.parse_buffer(frame)
+        assert a.get_type() == b.get_type() and a.to_dict() == b.to_dict()
+        assert (a.get_seq(), a.get_srcSystem(), a.get_msgbuf()) == (b.get_seq(), b.get_srcSystem(), b.get_msgbuf())
+    bad = bytearray(frames[0])
+    bad[12] ^= 0x40  # a flipped payload bit: the CRC fails, the general path counts it
+    assert fast.decode(bytes(bad)) == [] and fast.bad_packets == 1

@@ -19,9 +19,12 @@ network can address (sysids 1..254; 255 is the ground station's, QGroundControl'
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import os
+import socket
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -42,7 +45,7 @@ from gcs.types import (
     Tuning,
 )
 from px4_contract import DEFAULT_HOME
-from px4_contract.port_blocks import acquire_port_block
+from px4_contract.port_blocks import BLOCK_VEHICLES, acquire_port_block, block_ports
 
 __all__ = ["main"]
 
@@ -138,6 +141,32 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
     }
 
 
+@contextlib.contextmanager
+def _ports_for(n: int) -> Iterator[int]:
+    """A port offset for ``n`` vehicles: a held port block (50 vehicles) when it fits, else the
+    first offset above the blocks whose every port binds right now (a bench, not a test: a
+    race with another process is possible and reported as a failed size)."""
+    if n <= BLOCK_VEHICLES:
+        with acquire_port_block() as block:
+            yield block.offset
+            return
+    for offset in range(33000 - 14540, 46000, 700):
+        socks = []
+        try:
+            for port in sorted(block_ports(offset, n)):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(sock)
+                sock.bind(("127.0.0.1", port))
+        except OSError:
+            continue
+        finally:
+            for sock in socks:
+                sock.close()
+        yield offset
+        return
+    raise RuntimeError(f"no free port range for {n} vehicles")
+
+
 def _sent_per_vehicle(gcs: Gcs) -> dict[int, int]:
     out = {}
     for s in gcs.link.sysids():
@@ -164,8 +193,8 @@ def main(quick: bool = False) -> int:
     status = 0
     for n in sizes:
         try:
-            with acquire_port_block() as block:  # ports nobody else on this machine uses meanwhile
-                r = asyncio.run(_measure(n, fly_s, block.offset))
+            with _ports_for(n) as offset:  # ports nobody else on this machine uses meanwhile
+                r = asyncio.run(_measure(n, fly_s, offset))
         except Exception as exc:  # noqa: BLE001 - report and go on with the next size
             print(f"{n:>5} failed: {exc}")
             status = 1

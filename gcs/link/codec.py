@@ -90,6 +90,58 @@ class SignatureVerifier:
         return None
 
 
+class _FastType:
+    """What decoding one all-scalar message type takes: its class, payload struct, crc_extra
+    and the wire-to-field order (as pymavlink's generated ``decode`` uses them)."""
+
+    __slots__ = ("cls", "crc_extra", "extra", "orders", "size", "unpack")
+
+    def __init__(self, cls: type) -> None:
+        self.cls = cls
+        self.unpack = cls.unpacker.unpack  # type: ignore[attr-defined]
+        self.size = cls.unpacker.size  # type: ignore[attr-defined]
+        self.crc_extra = cls.crc_extra  # type: ignore[attr-defined]
+        self.extra = bytes([cls.crc_extra])  # type: ignore[attr-defined]
+        self.orders = tuple(cls.orders)  # type: ignore[attr-defined]
+
+
+# the telemetry every vehicle streams all the time: decoded here without pymavlink's generic
+# decode (header struct, map lookups, per-field type checks); byte-identical messages (tested)
+_FAST_TYPES: dict[int, _FastType] = {
+    cls.id: _FastType(cls) for cls in (
+        mavlink.MAVLink_heartbeat_message, mavlink.MAVLink_sys_status_message, mavlink.MAVLink_attitude_message,
+        mavlink.MAVLink_local_position_ned_message, mavlink.MAVLink_global_position_int_message,
+        mavlink.MAVLink_extended_sys_state_message)
+    if all(n == 1 for n in cls.lengths) and "s" not in cls.unpacker.format  # type: ignore[attr-defined]
+} if getattr(mavlink, "mcrf4xx", None) is not None else {}
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)
+
+
+def _decode_fast(data: bytes, n: int) -> MAVLinkMessage | None:
+    """An unsigned single-frame MAVLink-2 datagram of a ``_FAST_TYPES`` message, or None (the
+    general path then decodes, or refuses and counts, it)."""
+    spec = _FAST_TYPES.get(data[7] | (data[8] << 8) | (data[9] << 16))
+    if spec is None or data[2] != 0:
+        return None
+    crc = data[n - 2] | (data[n - 1] << 8)
+    if _mcrf4xx(data[1:n - 2] + spec.extra, 0xFFFF) != crc:  # type: ignore[misc]
+        return None
+    mlen = data[1]
+    payload = data[10:10 + mlen]
+    if mlen < spec.size:
+        payload += bytes(spec.size - mlen)
+    elif mlen > spec.size:
+        payload = payload[:spec.size]
+    t = spec.unpack(payload)
+    m = spec.cls(*[t[i] for i in spec.orders])
+    buf = bytearray(data)
+    m._msgbuf = buf
+    m._payload = buf[6:n - 2]
+    m._crc = crc
+    m._header = mavlink.MAVLink_header(spec.cls.id, 0, data[3], mlen, data[4], data[5], data[6])  # type: ignore[attr-defined]
+    return m
+
+
 class Codec:
     """Encoder and decoder for one peer (one remote address on one socket)."""
 
@@ -145,10 +197,16 @@ class Codec:
             # the usual datagram: exactly one MAVLink-2 frame. Decode it whole, without pymavlink's
             # byte-by-byte framing state machine (a third of its cost); anything it refuses (CRC,
             # unknown id, bad length) goes the general way below, which counts it as before
-            try:
-                msgs = [self._rx.decode(bytearray(data))]
-            except (mavlink.MAVError, struct.error):
-                msgs = None
+            fast = _decode_fast(data, n)
+            if fast is not None:
+                if self._verifier is None:
+                    return [fast]  # the hot path: no BAD_DATA to filter, nothing to verify
+                msgs = [fast]
+            else:
+                try:
+                    msgs = [self._rx.decode(bytearray(data))]
+                except (mavlink.MAVError, struct.error):
+                    msgs = None
         if msgs is None:
             try:
                 msgs = self._rx.parse_buffer(data)

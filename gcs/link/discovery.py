@@ -35,6 +35,7 @@ class Discovery:
         self._core = core
         self._on_discovered = on_discovered  # the bring-up of a new vehicle (message rates, origin)
         self.telemetry = Telemetry(core, self.check_discovery_waiters)
+        self._handlers = self.telemetry.handlers
         self._state_waiters: dict[int, list[_StateWaiter]] = {}
         self._discovery_waiters: list[tuple[Callable[[], bool], asyncio.Future[None]]] = []
 
@@ -42,9 +43,10 @@ class Discovery:
     def deliver(self, msg: MAVLinkMessage, key: PeerKey, ep: Endpoint, addr: Address, codec: Codec,
                 now: float) -> None:
         core = self._core
-        sysid = msg.get_srcSystem()
-        msgid = msg.get_msgId()
-        if msg.get_srcComponent() != MavComponent.AUTOPILOT1:
+        hdr = msg._header  # the get_* accessors, without a call each
+        sysid = hdr.srcSystem
+        msgid = hdr.msgId
+        if hdr.srcComponent != MavComponent.AUTOPILOT1:
             return  # not an autopilot: ourselves, a ground station, a camera ... (a vehicle whose
             # sysid is ours, in a fleet of more than 244, is still told apart by its component)
         rec = core.vehicles.get(sysid)
@@ -58,8 +60,8 @@ class Discovery:
         new_peer = peer is None
         if peer is None:
             peer = rec.links[key] = PeerLink(ep, addr, codec)
-        peer.stats.update(msg.get_seq(), now)
-        rec.signed = msg.get_signed()
+        peer.stats.update(hdr.seq, now)
+        rec.signed = msg._signed
         peer.last_heard_s = now
         rec.last_heard_s = now
         if new_peer:
@@ -67,7 +69,7 @@ class Discovery:
             self._check_duplicate_peers(rec, now)
         if core.tlog is not None:
             core.tlog.write(sysid, tlog_time_us(now), bytes(msg.get_msgbuf()))
-        handler = self.telemetry.handlers.get(msgid)
+        handler = self._handlers.get(msgid)
         if handler is not None:
             try:
                 handler(rec, msg, peer, now)
@@ -75,7 +77,8 @@ class Discovery:
                 rec.bad_messages += 1
                 core.events.emit(sysid, EventKind.STATUSTEXT, f"ignored {msg.get_type()}: {exc}")
                 return
-        core.deliver_expected(sysid, msgid, msg)
+        if core.expectations:
+            core.deliver_expected(sysid, msgid, msg)
         waiters = self._state_waiters.get(sysid)
         if waiters:
             for w in waiters:

@@ -16,6 +16,7 @@ verbs. Every verb returns a :class:`~gcs.loop.actions.GroupResult` (per-vehicle 
 from __future__ import annotations
 
 import asyncio
+import gc
 from collections.abc import AsyncIterator, Sequence
 from dataclasses import dataclass, field
 from typing import Self
@@ -77,6 +78,11 @@ class Gcs:
 
     async def start(self) -> None:
         self._loop.warm_up()  # JIT compile before any vehicle depends on us
+        # everything loaded so far (modules, JIT code, dialect tables) lives as long as the
+        # process: keep it out of the cyclic collector's generations, so that its full passes
+        # (a pause of milliseconds in the tick's p99) scan only what the flight allocates
+        gc.collect()
+        gc.freeze()
         await self._link.start()
         self._loop_task = asyncio.ensure_future(self._loop.run())
 

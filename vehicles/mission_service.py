@@ -10,12 +10,12 @@ The surface owns one ``MissionService`` and calls ``handle`` for the mission mes
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract.mavlink_enums import MavCmd, MavMissionResult, MavMissionType, MavResult
-from vehicles import geofence
+import vehicles.geofence as geofence
 from vehicles.mission_exec import GLOBAL_FRAMES, check_global, check_mission_item, legs_from_items, make_orbit
 from vehicles.mission_exec import ORBIT_DEFAULT_SPEED_M_S, ORBIT_RADIUS_MIN_M, MissionRun
 from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCount, OutItem, OutRequest, OutText,
@@ -23,7 +23,8 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
 
 if TYPE_CHECKING:
     from vehicles.link import MavLink
-    from vehicles.surface import VehicleSurface
+    from vehicles.commander import Commander
+    from vehicles.world import World
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -64,8 +65,25 @@ def check_plan(mission_type: MavMissionType, items) -> MavMissionResult:
     return MavMissionResult.ACCEPTED
 
 
+class MissionHost(Protocol):
+    """What the service needs of the vehicle it serves (``vehicles.surface.VehicleSurface``
+    provides it; a Protocol, so the surface and this module do not import each other)."""
+
+    slot: int
+    sysid: int
+    commander: Commander
+    world: World  # the simulation's state, counters and geodetic helpers
+
+    @property
+    def t(self) -> float: ...
+    def pos(self) -> Any: ...
+    def yaw(self) -> float: ...
+    def links(self) -> list[MavLink]: ...
+    def home_alt_amsl(self) -> float: ...
+
+
 class MissionService:
-    def __init__(self, surface: VehicleSurface) -> None:
+    def __init__(self, surface: MissionHost) -> None:
         self.v = surface
         self.server = MissionServer(check_item, check_plan)
         self._link: MavLink | None = None  # the link of the transfer in progress
@@ -75,7 +93,7 @@ class MissionService:
     # ---------------------------------------------------------------- incoming
     def handle(self, link: MavLink, msg) -> None:
         if msg.target_system not in (0, self.v.sysid) or msg.target_component not in MISSION_COMPONENTS:
-            self.v.fleet.counters[self.v.slot].not_for_us += 1
+            self.v.world.counters[self.v.slot].not_for_us += 1
             return
         mid = msg.get_msgId()
         t = self.v.t
@@ -120,10 +138,10 @@ class MissionService:
         if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
                 return MavResult.DENIED
-            center = tuple(v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
+            center = tuple(v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
         else:
             center = old.center_ne if old else (float(pos[0]), float(pos[1]))
-        down = float(v.fleet.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
+        down = float(v.world.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
             old.down_m if old else float(pos[2]))
         if max(abs(center[0] - pos[0]), abs(center[1] - pos[1]), abs(down - pos[2])) > 1.0e4:
             return MavResult.DENIED
@@ -170,15 +188,15 @@ class MissionService:
         plan = self.server.plans[mtype]
         if mtype == MavMissionType.FENCE:
             def to_ne(lat: float, lon: float) -> tuple[float, float]:
-                ned = v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)
+                ned = v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)
                 return float(ned[0]), float(ned[1])
             fence = geofence.build_fence(_vertices(plan), to_ne)
             c.fence = None if fence.empty else fence
             c.geofence_active = False
             c.events.append(f"geofence: {len(fence.polygons)} polygons, {len(fence.circles)} circles")
         elif mtype == MavMissionType.MISSION:
-            legs = legs_from_items(plan, lambda lat, lon, alt: v.fleet.geodetic_to_ned(v.slot, lat, lon, alt),
-                                   v.fleet.home_alt_amsl(v.slot))
+            legs = legs_from_items(plan, lambda lat, lon, alt: v.world.geodetic_to_ned(v.slot, lat, lon, alt),
+                                   v.home_alt_amsl())
             c.mission_legs = legs or None
             if c.mode == c.mode.AUTO_MISSION:
                 if legs:

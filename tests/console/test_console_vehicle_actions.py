@@ -9,10 +9,11 @@ from pathlib import Path
 
 import pytest
 from console_fakes import FakePort, make_fleet, make_snapshot, wait_for
-from textual.widgets import Input
+from textual.command import CommandPalette
+from textual.widgets import Input, OptionList
 from textual.widgets._footer import FooterKey
 
-from gcs.console import ConsoleSettings, cli, make_console
+from gcs.console import cli, make_console
 from gcs.console.keymap import KEYS
 from gcs.console.keys_doc import BEGIN, END, keys_table
 from gcs.console.keymap_file import KeymapError, load_keymap, resolve_keymap, validate_keymap
@@ -81,6 +82,21 @@ async def test_selection_by_keys_and_mouse_follows_the_vehicle_not_the_row() -> 
         assert grid.selected == 3
         assert "▶" in str(grid.query_one("#grid-body").render()).splitlines()[2]  # sysid 3 is the third row now
         assert "sysid 3" in str(grid.border_subtitle)
+
+
+async def test_selection_scrolls_into_view_and_a_click_on_a_scrolled_grid_picks_its_row() -> None:
+    from textual.containers import VerticalScroll
+
+    port = FakePort(make_snapshot(make_fleet(64)))
+    app = make_console(port)
+    async with app.run_test(size=(160, 50)) as pilot:
+        grid = await _started(app, pilot)
+        await pilot.press("k")  # from no selection: the last row, scrolled into view
+        scroll = grid.query_one(VerticalScroll)
+        await wait_for(pilot, lambda: scroll.scroll_y > 0, what="scrolled")
+        assert grid.selected == 64 and scroll.scroll_y + scroll.size.height >= 64
+        await pilot.click(scroll, offset=(6, 0))  # the first row on screen
+        assert grid.selected == int(scroll.scroll_y) + 1
 
 
 @pytest.mark.parametrize(("key", "verb", "shown"), [
@@ -167,6 +183,24 @@ async def test_fleet_actions_ask_first_cancel_sends_nothing(key: str, verb: str)
         assert [v for v, _ in port.actions] == [verb]
 
 
+async def test_the_command_palette_runs_actions_with_their_confirmation() -> None:
+    port = FakePort(make_snapshot(make_fleet(4)))
+    app = make_console(port)
+    async with app.run_test(size=(150, 46)) as pilot:
+        await _started(app, pilot)
+        await pilot.press("ctrl+p")
+        await wait_for(pilot, lambda: isinstance(app.screen, CommandPalette), what="palette")
+        await pilot.press(*"arm all")
+        results = app.screen.query_one(OptionList)
+        await wait_for(pilot, lambda: results.option_count > 0 and "arm all" in str(results.get_option_at_index(0).prompt),
+                       what="arm all found")
+        await pilot.press("down", "enter")
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what="arm: y/n")
+        await pilot.press("y")
+        await wait_for(pilot, lambda: port.actions != [], what="arm sent")
+        assert port.actions == [("arm_all", {})]
+
+
 async def test_caps_lock_keeps_letters_away_from_fleet_actions() -> None:
     """With Caps Lock on, A T S R H L K used to arm, take off, start, RTL, hold, land and kill
     the whole fleet. Now upper case is the same key as lower case: none of them is fleet-wide."""
@@ -182,33 +216,41 @@ async def test_caps_lock_keeps_letters_away_from_fleet_actions() -> None:
 async def test_footer_shows_the_main_keys() -> None:
     port = FakePort(make_snapshot(make_fleet(4)))
     app = make_console(port)
-    async with app.run_test(size=(200, 46)) as pilot:
+    async with app.run_test(size=(120, 40)) as pilot:  # the narrowest layout we test: all of them fit
         await _started(app, pilot)
         await wait_for(pilot, lambda: len(app.screen.query(FooterKey)) > 5, what="footer keys")
+        keys = sorted(app.screen.query(FooterKey), key=lambda k: k.region.x)
+        for a, b in zip(keys, keys[1:], strict=False):
+            assert a.region.right <= b.region.x and b.region.right <= 120, (a.description, b.description)
         shown = {(k.key_display, k.description) for k in app.screen.query(FooterKey)}
         described = {d for _, d in shown}
         assert {"select", "land", "hold", "RTL", "leave", "rejoin", "kill", "arm all", "take off", "start",
-                "RTL all", "help", "quit"} <= described, shown
+                "RTL all", "help"} <= described, shown
         assert ("^a", "arm all") in shown or ("ctrl+a", "arm all") in shown, shown
 
 
 async def test_a_keymap_remaps_bindings_by_id(tmp_path: Path) -> None:
     path = tmp_path / "keymap.toml"
-    path.write_text('[keys]\nvehicle-land = "x,X"\nfleet-arm = "f2"\nvehicle-kill = "ctrl+y"\n')
+    path.write_text('[keys]\nvehicle-land = "x"\nfleet-arm = "f2"\nvehicle-kill = "ctrl+y"\n')
     keymap = load_keymap(path)
+    assert keymap["vehicle-land"] == "x,X"  # a letter in both cases: Caps Lock changes nothing
+    _, settings, _ = cli.build(_parse("--keymap", str(path), "--operator", "none", "--out", str(tmp_path / "run")))
+    assert dict(settings.keymap) == keymap and settings.keymap_file == str(path)
     port = FakePort(make_snapshot(make_fleet(4)))
-    app = make_console(port, ConsoleSettings(keymap=tuple(keymap.items())))
+    app = make_console(port, settings)
     async with app.run_test(size=(150, 46)) as pilot:
         await _started(app, pilot)
+        log = "\n".join(str(line.text) for line in app.screen.query_one("#log").lines)
+        assert f"keys: 3 remapped by {path}" in log
         await pilot.press("j", "l", "ctrl+a", "ctrl+x")  # the old keys do nothing now
         await pilot.pause()
         assert port.actions == [] and isinstance(app.screen, ConsoleScreen)
-        await pilot.press("x")
-        await wait_for(pilot, lambda: port.actions == [("land_all", {"sysids": [1]})], what="land on x")
+        await pilot.press("x", "X")
+        await wait_for(pilot, lambda: port.actions == [("land_all", {"sysids": [1]})] * 2, what="land on x and X")
         await pilot.press("f2")
         await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what="arm on f2")
         await pilot.press("y")
-        await wait_for(pilot, lambda: len(port.actions) == 2 and port.actions[1][0] == "arm_all", what="arm sent")
+        await wait_for(pilot, lambda: len(port.actions) == 3 and port.actions[2][0] == "arm_all", what="arm sent")
         await pilot.press("ctrl+y")
         await wait_for(pilot, lambda: isinstance(app.screen, KillConfirm), what="kill on ctrl+y")
         await pilot.press("escape")
@@ -261,10 +303,33 @@ def test_keymap_default_location_and_missing_file(tmp_path: Path) -> None:
 def test_default_keys_do_one_thing_each_and_swaps_are_allowed() -> None:
     assert validate_keymap({}, "defaults") == {}
     assert len({k.id for k in KEYS}) == len(KEYS)
-    validate_keymap({"vehicle-land": "ctrl+x", "vehicle-kill": "l,L"}, "swap")  # a swap is no clash
+    validate_keymap({"vehicle-land": "ctrl+x", "vehicle-kill": "l"}, "swap")  # a swap is no clash
+    with pytest.raises(KeymapError, match="'L' is also bound to vehicle-land"):  # l means l and L
+        validate_keymap({"vehicle-kill": "L"}, "caps")
 
 
 def test_docs_keys_table_is_current() -> None:
     text = (ROOT / "docs" / "console.md").read_text()
     embedded = text.split(BEGIN, 1)[1].split(END, 1)[0].strip()
     assert embedded == keys_table(), "docs/console.md is stale: regenerate with python -m gcs.console.keys_doc"
+
+
+@pytest.mark.parametrize(("row", "text"), [
+    (ActionRow(1, True, "accepted", "", 1), "accepted"),
+    (ActionRow(1, True, "confirmed", "", 1), "confirmed"),
+    (ActionRow(1, False, "rejected", "DENIED", 1), "denied"),
+    (ActionRow(1, False, "rejected", "TEMPORARILY_REJECTED", 1), "temp. rejected"),
+    (ActionRow(1, False, "timeout", "", 3), "timeout (3 tries)"),
+    (ActionRow(1, False, "not_sent", "lost", 0), "not sent"),
+    (ActionRow(1, False, "preflight", "NAV_DLL_ACT 0", 0), "preflight"),
+])
+def test_ack_text(row: ActionRow, text: str) -> None:
+    from gcs.console.verbs import ack_text
+    assert ack_text(row) == text
+
+
+def test_typed_kill_words() -> None:
+    from gcs.console.verbs import is_typed_kill
+    assert is_typed_kill("KILL", None) and not is_typed_kill("kill", None)  # the fleet: the word, as shown
+    assert is_typed_kill(" 7 ", 7) and is_typed_kill("KiLL", 7)
+    assert not is_typed_kill("17", 7) and not is_typed_kill("", 7) and not is_typed_kill("kil", 7)

@@ -69,18 +69,26 @@ class Tuning:
     """What the operator tunes live: gain alpha (dimensionless), stiffness K (1/m), damping B (s/m).
 
     K and B accept a scalar (times identity), a 3-vector (diagonal) or a 3x3 matrix.
+    ``u_max`` (our addition, not the paper's): a limit on the norm of each agent's alpha*u_i
+    (dimensionless, in units of the model's d_i); None = no limit (eq. 7 as printed).
     """
 
     alpha: float
     K: np.ndarray = field(default_factory=lambda: np.eye(3))
     B: np.ndarray = field(default_factory=lambda: 0.5 * np.eye(3))
     sign: InfluenceSign = InfluenceSign.RESTORING
+    u_max: float | None = None
 
     def __post_init__(self) -> None:
         alpha = float(self.alpha)
         if not math.isfinite(alpha) or alpha < 0.0:
             raise ValueError(f"Tuning.alpha must be finite and >= 0, got {self.alpha!r}")
         object.__setattr__(self, "alpha", alpha)
+        if self.u_max is not None:
+            u_max = float(self.u_max)
+            if not math.isfinite(u_max) or u_max <= 0.0:
+                raise ValueError(f"Tuning.u_max must be finite and > 0 (or None), got {self.u_max!r}")
+            object.__setattr__(self, "u_max", u_max)
         object.__setattr__(self, "K", _matrix3(self.K, "Tuning.K"))
         object.__setattr__(self, "B", _matrix3(self.B, "Tuning.B"))
         object.__setattr__(self, "sign", InfluenceSign(self.sign))
@@ -89,13 +97,15 @@ class Tuning:
         return (
             self.alpha == other.alpha
             and self.sign == other.sign
+            and self.u_max == other.u_max
             and np.array_equal(self.K, other.K)
             and np.array_equal(self.B, other.B)
         )
 
     def with_(self, **changes: object) -> Tuning:
         """A copy with some fields replaced (validated again)."""
-        values: dict[str, object] = {"alpha": self.alpha, "K": self.K, "B": self.B, "sign": self.sign}
+        values: dict[str, object] = {"alpha": self.alpha, "K": self.K, "B": self.B, "sign": self.sign,
+                                     "u_max": self.u_max}
         values.update(changes)
         return Tuning(**values)  # type: ignore[arg-type]
 

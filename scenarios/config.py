@@ -96,6 +96,7 @@ SCHEMA: dict[str, Key] = {
     "influence.alpha": Key("float", 0.0, "gain α: how much control is taken from the swarm", _nonneg, ">= 0"),
     "influence.K": Key("matrix3", [1.0, 1.0, 1.0], "stiffness K (1/m): 3-list = diagonal, or 3x3"),
     "influence.B": Key("matrix3", [0.5, 0.5, 0.5], "damping B (s/m): 3-list = diagonal, or 3x3"),
+    "influence.u_max": Key("optional_float", None, "our addition, not the paper's: largest norm of α·u_i per agent (units of d_i); unset or 0: no limit (eq. 7 as printed)", _nonneg, ">= 0"),
     "influence.sign": Key("str", "restoring", "sign of eq. 7: restoring (-, default) or literal (+, as printed)", choices=("restoring", "literal")),
     # world reference (sitl backend: where world NED's origin is on Earth)
     "world.ref_lat_deg": Key("float", PX4_SITL_HOME[0], "latitude of the world NED origin (deg)", lambda x: -90 <= x <= 90, "in [-90, 90]"),
@@ -323,7 +324,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
         avoid_range_m=values["environment.avoid_range_m"], min_separation_m=values["environment.min_separation_m"],
     )
     tuning = Tuning(alpha=values["influence.alpha"], K=values["influence.K"], B=values["influence.B"],
-                    sign=InfluenceSign(values["influence.sign"]))
+                    sign=InfluenceSign(values["influence.sign"]), u_max=values["influence.u_max"] or None)
     return Scenario(name=name, source=source, values=values, couzin=couzin, environment=environment,
                     tuning=tuning, operator=operator)
 

@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["load_run", "plot_compare", "plot_run", "swarm_yaw_deg"]
+__all__ = ["load_run", "plot_compare", "plot_run", "plot_tradeoff", "swarm_yaw_deg"]
 
 AXES = ("n", "e", "d")
 AXIS_NAMES = {"n": "north", "e": "east", "d": "down"}
@@ -197,3 +197,43 @@ def plot_compare(run_a: Path, run_b: Path, out_dir: Path) -> list[Path]:
         axes[0].set_ylim(-180, 180)
         written += _save(fig, out_dir, "compare_yaw")
     return written
+
+
+def plot_tradeoff(rows: list[dict[str, Any]], out_path: Path, *, title: str = "") -> Path:
+    """Task success (traverse rate) against autonomy retained (autonomy_share_during), one point
+    per α, one series per setting of the other swept keys; error bars: s.d. over seeds
+    (autonomy) and the binomial standard error (rate). Beside it, m_group_during against α."""
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    series: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        others = {k: v for k, v in row.items() if "." in k and k != "influence.alpha"}
+        label = ", ".join(f"{k.split('.')[-1]} = {v:g}" if isinstance(v, (int, float)) else f"{k.split('.')[-1]} = {v}"
+                          for k, v in others.items()) or "all"
+        series.setdefault(label, []).append(row)
+    for label, pts in series.items():
+        pts = sorted(pts, key=lambda r: r.get("influence.alpha") or 0.0)
+        x = [r["autonomy_share_during_mean"] for r in pts]
+        y = [r["traverse_rate"] if r["traverse_rate"] is not None else np.nan for r in pts]
+        line = ax.errorbar(x, y, xerr=[r["autonomy_share_during_sd"] or 0.0 for r in pts],
+                           yerr=[r["traverse_rate_se"] or 0.0 for r in pts], marker="o", capsize=3, label=label)
+        for r, xi, yi in zip(pts, x, y):
+            ax.annotate(f"α={r.get('influence.alpha', '?'):g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        alphas = [r.get("influence.alpha") or 0.0 for r in pts]
+        ax2.errorbar(alphas, [r["m_group_during_mean"] if r["m_group_during_mean"] is not None else np.nan for r in pts],
+                     yerr=[r["m_group_during_sd"] or 0.0 for r in pts], marker="o", capsize=3,
+                     color=line.lines[0].get_color(), label=label)
+    ax.set_xlabel("autonomy retained: autonomy_share_during (α = 0: 1 by definition)")
+    ax.set_ylabel("task success: traverse rate over seeds")
+    ax.set_xlim(0, 1.05)
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax2.set_xlabel("α")
+    ax2.set_ylabel("m_group_during (α = 0: whole run after settling)")
+    ax2.set_ylim(0, 1)
+    ax2.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(out_path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return out_path

@@ -7,6 +7,7 @@ A sweep file (TOML)::
     samples = 20                      # random mode: how many points
     seed = 0                          # random mode: sampling seed
     metric = "traversed"              # what the summary plot shows (default: traversed or p_group_mean)
+    plot = "tradeoff"                 # also: OUT/tradeoff.csv and OUT/<sweep name>.png (docs/scenarios.md)
 
     [fixed]                           # applied to every run
     "run.duration_s" = 90
@@ -24,7 +25,8 @@ Every point is validated before anything runs. Each finished point is written at
 ``OUT/points/<id>.json`` (atomically), so an interrupted sweep resumes where it stopped: points
 that finished are not run again, points that failed are retried. ``OUT/results.csv`` (one row
 per point: its parameters, status, error and scalar metrics) and ``OUT/summary.png``/``.svg``
-are rebuilt from those files at the end.
+are rebuilt from those files at the end; with ``plot = "tradeoff"`` also ``OUT/tradeoff.csv``
+(one row per setting, seeds pooled: ``scenarios.tradeoff``) and ``OUT/<sweep name>.png``.
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ from scenarios.config import ScenarioError, load_scenario, read_text_file
 
 __all__ = ["SweepPlan", "SweepError", "load_sweep", "run_point", "run_sweep", "write_results"]
 
-SWEEP_KEYS = {"scenario", "mode", "samples", "seed", "metric", "fixed", "grid", "random"}
+SWEEP_KEYS = {"scenario", "mode", "samples", "seed", "metric", "plot", "fixed", "grid", "random"}
+PLOTS = ("summary", "tradeoff")
 
 
 class SweepError(ScenarioError):
@@ -62,6 +65,7 @@ class SweepPlan:
     points: tuple[dict[str, Any], ...]  # each: the overrides of one run (fixed + swept)
     swept_keys: tuple[str, ...]
     metric: str | None
+    plot: str = "summary"
 
     @staticmethod
     def point_id(overrides: Mapping[str, Any]) -> str:
@@ -145,7 +149,12 @@ def load_sweep(path: str | Path) -> SweepPlan:
     metric = table.get("metric")
     if metric is not None and not isinstance(metric, str):
         raise _fail(source, "metric", f"expected a metric name, got {metric!r}")
-    return SweepPlan(source=source, scenario=scenario, points=tuple(points), swept_keys=swept, metric=metric)
+    plot = table.get("plot", "summary")
+    if plot not in PLOTS:
+        raise _fail(source, "plot", f"expected one of {', '.join(PLOTS)}, got {plot!r}")
+    if plot == "tradeoff" and "influence.alpha" not in swept:
+        raise _fail(source, "plot", "'tradeoff' plots one point per influence.alpha: sweep influence.alpha")
+    return SweepPlan(source=source, scenario=scenario, points=tuple(points), swept_keys=swept, metric=metric, plot=plot)
 
 
 def run_point(scenario_path: str, overrides: dict[str, Any]) -> dict[str, Any]:
@@ -245,6 +254,14 @@ def write_results(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path)
                              *(_scalar(r["metrics"].get(k, "")) for k in metric_keys)])
     os.replace(tmp, out_dir / "results.csv")
     _summary_plot(plan, records, out_dir)
+    if plan.plot == "tradeoff":
+        from scenarios.plots import plot_tradeoff
+        from scenarios.tradeoff import tradeoff_rows, write_tradeoff_csv
+
+        rows = tradeoff_rows(records, plan.swept_keys)
+        if rows:
+            write_tradeoff_csv(rows, out_dir / "tradeoff.csv")
+            plot_tradeoff(rows, out_dir / f"{plan.source.stem}.png", title=f"{plan.scenario.stem}: {plan.source.stem}")
 
 
 def _summary_plot(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path) -> None:

@@ -76,6 +76,7 @@ class KeySpec:
     length: int | None = None
     choices: tuple[str, ...] | None = None
     minimum: float | None = None
+    maximum: float | None = None
 
 
 REQUIRED: Any = object()
@@ -131,6 +132,7 @@ OPERATOR_KINDS: dict[str, OperatorKind] = {
             "widths_s": KeySpec(list, [5.0], "duration of each pulse (s); one value applies to all", item=float),
             "ramp_s": KeySpec(float, 0.2, "linear fade in/out at each pulse edge (s), inside the width", minimum=0.0),
             "hand": KeySpec(str, "right", "which hand pulses", choices=("left", "right")),
+            "follow": KeySpec(float, 0.0, "how much of the centroid's motion the plane follows during a pulse: 1 rides on the centroid (a constant push), 0 stays where the pulse put it (the push fades as the swarm arrives)", minimum=0.0, maximum=1.0),
         },
     ),
     "canyon": OperatorKind(
@@ -146,6 +148,8 @@ OPERATOR_KINDS: dict[str, OperatorKind] = {
             "lead_m": KeySpec(float, 6.0, "how far (world m) ahead of the centroid the pushing plane is held", minimum=0.0),
             "release_margin_m": KeySpec(float, 3.0, "release both hands once every agent is this far past the wall (m)", minimum=0.0),
             "tremor_m": KeySpec(float, 0.0, "standard deviation of hand tremor (tracking m), drawn from the seed", minimum=0.0),
+            "nudge_on_s": KeySpec(float, math.inf, "nudging: from start_s, hold the clutches this long (s), then let go for nudge_off_s, and again", minimum=1e-6),
+            "nudge_off_s": KeySpec(float, 0.0, "nudging: let go this long (s) between nudges; 0: hold throughout (no nudging)", minimum=0.0),
             **_CALIBRATION_KEYS,
             **_FADE_KEYS,
         },
@@ -228,6 +232,8 @@ def _check_value(kind: str, key: str, spec: KeySpec, value: Any) -> Any:
             raise OperatorConfigError(f"{where}: expected a number, got nan")
         if spec.minimum is not None and v < spec.minimum:
             raise OperatorConfigError(f"{where}: expected >= {spec.minimum}, got {v!r}")
+        if spec.maximum is not None and v > spec.maximum:
+            raise OperatorConfigError(f"{where}: expected <= {spec.maximum}, got {v!r}")
         return float(v) if what is float else int(v)
 
     if spec.type is bool:

@@ -108,8 +108,12 @@ class PulseOperator:
     """Pulse-like influence along one axis (the paper's Fig. 4).
 
     During pulse k (``start_s <= t < start_s + width_s``) the chosen hand holds a plane with
-    normal ``axis`` through ``centroid + amplitude_m * axis``, moving with the centroid
-    (``vel_ned = centroid velocity``). With the restoring law each agent then gets
+    normal ``axis`` through ``anchor + amplitude_m * axis``, where ``anchor = c0 + follow (c - c0)``
+    (``c`` the centroid, ``c0`` the centroid when the pulse began) and the plane moves at
+    ``follow`` times the centroid's velocity. ``follow = 1``: the plane rides on the centroid and
+    pushes equally hard for the whole pulse (as described next); ``follow = 0``: the plane stays
+    where the pulse put it, and the push fades as the swarm reaches it. With ``follow = 1`` and
+    the restoring law each agent gets
     ``u_i = w [K (amplitude - (x_i - c).axis) axis - B ((v_i - v_c).axis) axis]`` (for diagonal K,
     B), whose swarm mean is exactly ``w * amplitude * K`` along the axis: positive amplitude
     pushes along +axis. ``w`` ramps linearly 0 -> 1 over ``ramp_s`` at the start and back to 0
@@ -119,13 +123,15 @@ class PulseOperator:
 
     name = "pulse"
 
-    def __init__(self, axis: np.ndarray, pulses: list[Pulse], *, ramp_s: float = 0.2, hand: str = "right") -> None:
+    def __init__(self, axis: np.ndarray, pulses: list[Pulse], *, ramp_s: float = 0.2, hand: str = "right",
+                 follow: float = 0.0) -> None:
         self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
         self.pulses = sorted(pulses, key=lambda p: p.start_s)
         for a, b in zip(self.pulses, self.pulses[1:]):
             if b.start_s < a.end_s:
                 raise OperatorConfigError(f"operator.times_s (kind 'pulse'): pulses at {a.start_s} s and {b.start_s} s overlap")
-        self.ramp_s, self.hand = ramp_s, hand
+        self.ramp_s, self.hand, self.follow = ramp_s, hand, follow
+        self._pulse_start: tuple[Pulse, np.ndarray] | None = None  # the running pulse and the centroid at its start
 
     def active(self, t_s: float) -> tuple[Pulse, float] | None:
         """The pulse running at ``t_s`` and its envelope weight, or None."""
@@ -143,7 +149,13 @@ class PulseOperator:
         if hit is None or len(view.pos_ned) == 0:
             return ControllerPair.idle(t_s)
         p, w = hit
-        pose = ControllerPose(view.centroid_ned + p.amplitude_m * self.axis, self.axis, view.centroid_vel_ned,
+        if self._pulse_start is None or self._pulse_start[0] is not p:
+            self._pulse_start = (p, view.centroid_ned.copy())
+        c0 = self._pulse_start[1]
+        # the plane rides on c0 + follow * (centroid - c0): follow = 1 moves it with the centroid,
+        # follow = 0 holds it where the pulse put it, so the spring relaxes as the swarm arrives
+        anchor = c0 + self.follow * (view.centroid_ned - c0)
+        pose = ControllerPose(anchor + p.amplitude_m * self.axis, self.axis, self.follow * view.centroid_vel_ned,
                               True, w > 0.0, t_s, w)
         return _pair(self.hand, pose, t_s)
 
@@ -167,7 +179,7 @@ def make_pulse(cfg: Mapping[str, Any], *, environment: Environment, seed: int) -
     if any(w <= 0 for w in widths):
         raise OperatorConfigError("operator.widths_s (kind 'pulse'): expected widths > 0")
     pulses = [Pulse(t, w, a) for t, w, a in zip(times, widths, amps)]
-    return PulseOperator(AXES[cfg["axis"]], pulses, ramp_s=cfg["ramp_s"], hand=cfg["hand"])
+    return PulseOperator(AXES[cfg["axis"]], pulses, ramp_s=cfg["ramp_s"], hand=cfg["hand"], follow=cfg["follow"])
 
 
 # -- canyon -----------------------------------------------------------------------------------
@@ -224,6 +236,10 @@ class CanyonOperator:
       squeezes with hysteresis;
     * **released**: once every agent is ``release_margin_m`` past the far face, both let go.
 
+    Nudging (``nudge_off_s`` > 0): from ``start_s`` the clutches are held for ``nudge_on_s`` and
+    let go for ``nudge_off_s``, again and again, as a person gives a swarm short nudges and watches
+    it between them rather than holding it; the planes are still placed and moved while let go.
+
     The hands live in tracking space: targets are mapped through the calibration (scale, yaw,
     anchor), clamped to the workspace box (half extents forward/right/up around the rest point),
     and the hands move toward them at no more than ``hand_speed_m_s`` and turn at no more than
@@ -237,12 +253,13 @@ class CanyonOperator:
                  start_s: float = 0.0, latency_s: float = 0.3, hand_speed_m_s: float = 1.0,
                  workspace_half_m: tuple[float, float, float] = (0.6, 0.6, 0.4), lead_m: float = 6.0,
                  release_margin_m: float = 3.0, tremor_m: float = 0.0, hand_turn_deg_s: float = 180.0,
-                 seed: int = 0) -> None:
+                 nudge_on_s: float = math.inf, nudge_off_s: float = 0.0, seed: int = 0) -> None:
         self.wall, self.calibration, self.anchor = wall, calibration, anchor
         self.start_s, self.latency_s, self.hand_speed_m_s = start_s, latency_s, hand_speed_m_s
         self.workspace_half_m = np.asarray(workspace_half_m, float)
         self.lead_m, self.release_margin_m, self.tremor_m = lead_m, release_margin_m, tremor_m
         self.hand_turn_deg_s = hand_turn_deg_s
+        self.nudge_on_s, self.nudge_off_s = nudge_on_s, nudge_off_s
         self.rng = np.random.default_rng(seed)
         self.faders = {"lateral": HandFader(fade), "push": HandFader(fade)}
         self.hands = {"lateral": calibration.reference_tracking.copy(), "push": calibration.reference_tracking.copy()}
@@ -320,10 +337,16 @@ class CanyonOperator:
             push_world = anchor_ned + np.array([plane_n - anchor_ned[0], 0.0, 0.0])
             self.phase = "released" if self.released else ("push" if narrow else "align")
         lateral_world = anchor_ned + np.array([0.0, gap_centre_e - anchor_ned[1], 0.0])
-        clutch = (t_s >= self.start_s) and not self.released
+        clutch = (t_s >= self.start_s) and not self.released and self.nudging(t_s)
         return _Intent(t_s, c.position_to_tracking(lateral_world, anchor_ned),
                        c.position_to_tracking(push_world, anchor_ned), clutch and self.lateral_on, clutch,
                        c.direction_to_tracking(normal))
+
+    def nudging(self, t_s: float) -> bool:
+        """Inside an engaged window of the nudge cycle (always, with ``nudge_off_s`` = 0)."""
+        if self.nudge_off_s <= 0.0 or not math.isfinite(self.nudge_on_s):
+            return True
+        return (t_s - self.start_s) % (self.nudge_on_s + self.nudge_off_s) < self.nudge_on_s
 
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
         anchor_ned, anchor_vel = self.anchor.update(t_s, view.centroid_ned if len(view.pos_ned) else None)
@@ -382,4 +405,5 @@ def make_canyon(cfg: Mapping[str, Any], *, environment: Environment, seed: int) 
                           latency_s=cfg["latency_s"], hand_speed_m_s=cfg["hand_speed_m_s"],
                           workspace_half_m=tuple(cfg["workspace_half_m"]), lead_m=cfg["lead_m"],
                           release_margin_m=cfg["release_margin_m"], tremor_m=cfg["tremor_m"],
-                          hand_turn_deg_s=cfg["hand_turn_deg_s"], seed=seed)
+                          hand_turn_deg_s=cfg["hand_turn_deg_s"], nudge_on_s=cfg["nudge_on_s"],
+                          nudge_off_s=cfg["nudge_off_s"], seed=seed)

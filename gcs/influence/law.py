@@ -12,6 +12,12 @@ printed. The two hands add (``u_i = u_left + u_right``) and the swarm's directio
 
 A hand that is not tracked or not engaged contributes nothing; a fading hand contributes in
 proportion to its ``weight`` (see ``ControllerPose.active_weight``).
+
+Our addition, not the paper's: with ``Tuning.u_max`` set, each agent's summed ``u_i`` is scaled
+down (direction kept) so that ``|alpha u_i| <= u_max``. A plane's term grows with the distance
+to it, so across a swarm the spread of ``alpha u_i`` is about ``alpha K`` times the swarm's
+extent along the normal; the limit bounds how much of each agent's direction the operator can
+take (docs/maths.md, "Limiting the influence").
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import numpy as np
 
 from gcs.types import ControllerPair, ControllerPose, InfluenceSign, Tuning
 
-__all__ = ["hand_influence", "influence_field"]
+__all__ = ["hand_influence", "influence_field", "limit_influence"]
 
 
 def _sign(tuning: Tuning) -> float:
@@ -44,5 +50,16 @@ def hand_influence(pos_ned: np.ndarray, vel_ned: np.ndarray, hand: ControllerPos
 
 
 def influence_field(pos_ned: np.ndarray, vel_ned: np.ndarray, pair: ControllerPair, tuning: Tuning) -> np.ndarray:
-    """(N,3) u_i = u_left + u_right for every agent (before the gain alpha)."""
-    return hand_influence(pos_ned, vel_ned, pair.left, tuning) + hand_influence(pos_ned, vel_ned, pair.right, tuning)
+    """(N,3) u_i = u_left + u_right for every agent (before the gain alpha), limited so that
+    ``|alpha u_i| <= tuning.u_max`` when the limit is set."""
+    u = hand_influence(pos_ned, vel_ned, pair.left, tuning) + hand_influence(pos_ned, vel_ned, pair.right, tuning)
+    return limit_influence(u, tuning)
+
+
+def limit_influence(u: np.ndarray, tuning: Tuning) -> np.ndarray:
+    """``u`` with every row scaled down so that ``|alpha u_i| <= u_max`` (unchanged without a limit)."""
+    if tuning.u_max is None or tuning.alpha == 0.0:
+        return u
+    norm = tuning.alpha * np.linalg.norm(u, axis=1, keepdims=True)
+    scale = np.minimum(1.0, tuning.u_max / np.maximum(norm, 1e-300))
+    return u * scale

@@ -14,7 +14,8 @@ def short(alpha: float):
     return scenario_from_mapping({
         "run": {"duration_s": 30.0, "seed": 2}, "vehicles": {"count": 16},
         "swarm": {"dr_o": 1.0, "dr_a": 14.0},
-        "operator": {"kind": "pulse", "times_s": [15.0], "amplitudes_m": [8.0], "widths_s": [8.0], "axis": "east"},
+        "operator": {"kind": "pulse", "times_s": [15.0], "amplitudes_m": [8.0], "widths_s": [8.0], "axis": "east",
+                     "follow": 1.0},  # the plane rides on the centroid: a constant push
         "influence": {"alpha": alpha},
     })
 

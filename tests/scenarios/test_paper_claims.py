@@ -52,8 +52,11 @@ def test_pulses_move_the_centroid_along_their_sign(seed: int) -> None:
     guided = _pulse_displacements(5.0, seed)
     autonomous = _pulse_displacements(0.0, seed)
     for amp, moved in zip(amplitudes, guided):
-        assert np.sign(moved) == np.sign(amp) and abs(moved) > 10.0, (amp, moved)
-    assert max(abs(m) for m in autonomous) < 10.0, autonomous
+        assert np.sign(moved) == np.sign(amp), (amp, moved)
+    # a nudge (|α·u_i| <= u_max), not a drive: the centroid moves about as far as the plane was
+    # put ahead (the held plane's spring relaxes), clearly more than the autonomous swarm drifts
+    assert sum(abs(m) for m in guided) > 2.0 * sum(abs(m) for m in autonomous), (guided, autonomous)
+    assert max(abs(m) for m in guided) < 2.0 * max(abs(a) for a in amplitudes), guided
 
 
 def test_literal_sign_pushes_the_other_way() -> None:

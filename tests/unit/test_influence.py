@@ -123,3 +123,24 @@ def test_tuning_is_immutable_and_diagonal_by_default() -> None:
         t.K[0, 0] = 9.0
     assert t.same_as(Tuning(5, K=np.diag([1, 2, 3])))
     assert not t.same_as(t.with_(alpha=4))
+
+
+def test_u_max_limits_every_agent_and_keeps_directions():
+    from gcs.influence import limit_influence
+
+    rng = np.random.default_rng(4)
+    u = rng.normal(0.0, 3.0, (50, 3))
+    u[0] = 0.0
+    tuning = Tuning(5.0, u_max=0.3)
+    limited = limit_influence(u, tuning)
+    assert (np.linalg.norm(5.0 * limited, axis=1) <= 0.3 + 1e-12).all()
+    big = np.linalg.norm(5.0 * u, axis=1) > 0.3
+    assert np.allclose(np.linalg.norm(5.0 * limited[big], axis=1), 0.3)
+    cos = np.sum(limited[big] * u[big], axis=1) / np.linalg.norm(limited[big], axis=1) / np.linalg.norm(u[big], axis=1)
+    assert np.allclose(cos, 1.0)
+    assert (limited[0] == 0.0).all()
+    assert limit_influence(u, Tuning(5.0)) is u  # no limit: eq. 7 untouched
+    assert Tuning(5.0, u_max=0.3).with_(alpha=1.0).u_max == 0.3
+    assert not Tuning(5.0, u_max=0.3).same_as(Tuning(5.0))
+    with pytest.raises(ValueError, match="u_max"):
+        Tuning(5.0, u_max=-1.0)

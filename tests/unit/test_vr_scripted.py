@@ -29,7 +29,7 @@ PULSES = {"kind": "pulse", "axis": "east", "times_s": [5.0, 15.0], "amplitudes_m
 
 @pytest.mark.parametrize("axis,vec", [("east", [0, 1, 0]), ("north", [1, 0, 0]), ("up", [0, 0, -1])])
 def test_pulse_mean_influence_is_amplitude_times_k_along_axis(axis, vec):
-    src = make_source({**PULSES, "axis": axis}, environment=Environment(), seed=0)
+    src = make_source({**PULSES, "axis": axis, "follow": 1.0}, environment=Environment(), seed=0)
     pos = blob()
     vel = np.random.default_rng(1).normal(0, 3, pos.shape)
     for t, amp in ((6.0, 5.0), (16.0, -5.0)):
@@ -40,6 +40,42 @@ def test_pulse_mean_influence_is_amplitude_times_k_along_axis(axis, vec):
         pair = src.sample(t, view(t, pos, vel))
         assert pair.left.active_weight == 0.0 and pair.right.active_weight == 0.0
         assert not influence_field(pos, vel, pair, PAPER).any()
+
+
+def test_pulse_held_plane_relaxes_as_the_swarm_arrives():
+    """follow = 0 (the default): the plane stays where the pulse put it, so the mean pull is
+    K (amplitude - distance travelled) - B (mean velocity along the axis) and fades to zero."""
+    src = make_source(PULSES, environment=Environment(), seed=0)
+    pos = blob()
+    vel = np.tile([0.0, 1.0, 0.0], (len(pos), 1))
+    u0 = influence_field(pos, vel, src.sample(5.0, view(5.0, pos, vel)), PAPER).mean(axis=0)
+    assert u0 == pytest.approx([0.0, 5.0 - 0.5 * 1.0, 0.0], abs=1e-9)
+    moved = pos + np.array([0.0, 5.0, 0.0])  # the swarm has reached the plane and stopped
+    u1 = influence_field(moved, 0 * vel, src.sample(7.0, view(7.0, moved)), PAPER).mean(axis=0)
+    assert u1 == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+    with pytest.raises(OperatorConfigError, match="operator.follow"):
+        make_source({**PULSES, "follow": 1.5}, environment=Environment(), seed=0)
+
+
+def test_canyon_nudges_engage_and_release_on_their_cycle():
+    wall = Wall(north_m=60.0, thickness_m=4.0, gap_east_min_m=16.0, gap_east_max_m=24.0)
+    env = Environment(walls=(wall,))
+    src = make_source({"kind": "canyon", "start_s": 10.0, "nudge_on_s": 2.0, "nudge_off_s": 3.0, "latency_s": 0.0},
+                      environment=env, seed=0)
+    assert [src.nudging(t) for t in (10.0, 11.9, 12.1, 14.9, 15.0, 16.9, 17.5)] == [True, True, False, False, True, True, False]
+    held = make_source({"kind": "canyon"}, environment=env, seed=0)
+    assert all(held.nudging(t) for t in (0.0, 3.0, 100.0))
+    pos = blob()
+    engaged = []
+    for k in range(int(20.0 / 0.1)):
+        t = k * 0.1
+        pair = src.sample(t, view(t, pos, env=env))
+        engaged.append(pair.right.active_weight > 0)
+    engaged = np.array(engaged)
+    t = np.arange(len(engaged)) * 0.1
+    assert not engaged[t < 10.0].any()
+    assert engaged[(t > 10.6) & (t < 12.0)].all()  # held (after the fade-in)
+    assert not engaged[(t > 12.6) & (t < 15.0)].any()  # let go (after the fade-out)
 
 
 def test_pulse_ramps_and_validation():

@@ -25,7 +25,7 @@ TIMESERIES_COLUMNS = (
     "t", "p_group", "m_group", "centroid_n", "centroid_e", "centroid_d",
     "u_n", "u_e", "u_d", "alpha", "n_active", "min_nn_m", "safety_events",
     "left_engaged", "right_engaged", "yaw_mean_deg", "roll_mean_deg", "pitch_mean_deg",
-    "autonomy_share", "influenced", "local_order", "n_groups",
+    "autonomy_share", "influenced", "local_order", "n_groups", "yaw_arith_mean_deg",
 )
 # the spawn transient: "before" starts once the order parameters have been calm for
 # SETTLE_WINDOW_S (running s.d. of p_group and of m_group both below SETTLE_SD), and not before
@@ -97,6 +97,17 @@ def make_recorder(scenario: Any, n_agents: int, *, keep_trajectories: bool = Tru
         local_radius_m=params.r_o, neighbour_every_k=neighbour_metrics_every_k(n_agents),
         settle_min_s=2.0 * 180.0 / params.turn_rate_deg_s,
     )
+
+
+def _arithmetic_mean_yaw_deg(angles_rad: np.ndarray) -> float:
+    """The plain mean of yaw angles wrapped into (-180, 180] deg: about 0 for a mill (headings
+    all round), the heading of a parallel group away from +-180 (the paper's Fig. 7 reading)."""
+    a = angles_rad[np.isfinite(angles_rad)]
+    if a.size == 0:
+        return float("nan")
+    deg = np.degrees(np.arctan2(np.sin(a), np.cos(a)))
+    deg = np.where(deg <= -180.0, deg + 360.0, deg)
+    return float(deg.mean())
 
 
 def canyon_progress(pos_ned: np.ndarray, wall: Wall) -> np.ndarray:
@@ -177,15 +188,17 @@ class MetricsRecorder:
         if attitude_rpy_rad is not None:
             att = np.asarray(attitude_rpy_rad, dtype=float)[act]
             roll, pitch, yaw = (_circular_mean_deg(att[:, k]) for k in range(3))
+            yaw_arith = _arithmetic_mean_yaw_deg(att[:, 2])
         else:
             h = np.asarray(heading_ned, dtype=float)[act]
             roll = pitch = float("nan")
             yaw = _circular_mean_deg(np.arctan2(h[:, 1], h[:, 0]))
+            yaw_arith = _arithmetic_mean_yaw_deg(np.arctan2(h[:, 1], h[:, 0]))
         influenced = bool(alpha > 0 and (engaged[0] or engaged[1]))
         self.rows.append((
             t_s, p_group, m_group, *centre, *np.asarray(u_mean_ned, dtype=float), alpha, int(act.sum()),
             min_nn, self.safety_total, int(engaged[0]), int(engaged[1]), yaw, roll, pitch,
-            float(autonomy_share), int(influenced), local, n_groups,
+            float(autonomy_share), int(influenced), local, n_groups, yaw_arith,
         ))
         if self.keep_trajectories:
             self.traj_t.append(t_s)

@@ -5,7 +5,8 @@
   pulse response and Fig. 6's influence against centroid motion).
 - ``trajectories3d.*``: every agent's path in 3-D with the walls and the centroid's
   ground-plane projection (Fig. 5); ``compare_trajectories3d.*`` puts two runs side by side.
-- ``yaw.*``: the swarm's average yaw over time (Fig. 7); side by side in ``compare_yaw.*``.
+- ``yaw.*``: the swarm's average yaw over time (Fig. 7), as the circular mean and as the
+  arithmetic mean of yaw in (-180, 180], influenced ticks shaded; side by side in ``compare_yaw.*``.
 
 Matplotlib runs on the Agg backend: no display is needed.
 """
@@ -151,12 +152,25 @@ def _yaw_series(run: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
     return run["traj"]["t"], swarm_yaw_deg(run["traj"]["heading_ned"])
 
 
+def _yaw_lines(ax: plt.Axes, run: dict[str, Any], series: tuple[np.ndarray, np.ndarray]) -> None:
+    """The circular mean (purple) and, where recorded, the arithmetic mean of yaw in (-180, 180]
+    (orange: about 0 for a mill, the paper's "hovers around zero")."""
+    ax.plot(*_break_wraps(*series), color="tab:purple", label="circular mean")
+    ts = run["ts"]
+    if "yaw_arith_mean_deg" in ts and np.isfinite(ts["yaw_arith_mean_deg"]).any():
+        ax.plot(ts["t"], ts["yaw_arith_mean_deg"], color="tab:orange", lw=0.9, label="arithmetic mean in (−180°, 180°]")
+        ax.legend(fontsize=8, loc="upper right")
+    if "influenced" in ts and np.nansum(ts["influenced"]) > 0:
+        on = ts["influenced"] > 0
+        ax.fill_between(ts["t"], -180, 180, where=on, color="tab:red", alpha=0.08, lw=0)
+
+
 def _yaw(run: dict[str, Any], out_dir: Path) -> list[Path]:
     series = _yaw_series(run)
     if series is None:
         return []
     fig, ax = plt.subplots(figsize=(8, 3.2))
-    ax.plot(*_break_wraps(*series), color="tab:purple")
+    _yaw_lines(ax, run, series)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("average yaw (deg)")
     ax.set_ylim(-180, 180)
@@ -189,7 +203,7 @@ def plot_compare(run_a: Path, run_b: Path, out_dir: Path) -> list[Path]:
     if ya is not None and yb is not None:
         fig, axes = plt.subplots(1, 2, figsize=(14, 3.2), sharey=True)
         for ax, run, series in zip(axes, (a, b), (ya, yb)):
-            ax.plot(*_break_wraps(*series), color="tab:purple")
+            _yaw_lines(ax, run, series)
             ax.set_xlabel("time (s)")
             ax.set_title(_title(run), fontsize=9)
             ax.grid(alpha=0.3)

@@ -1,39 +1,57 @@
-"""``swarmgcs reproduce --out DIR``: the paper's experiments, their figures and a claims table.
+"""``swarmgcs reproduce --out DIR``: the paper's experiments, their figures and the claims page.
 
-Runs, on the chosen backend:
+Experiments (``--only`` picks some; all by default on the kinematic backend):
 
-- Fig. 4: ``pulse.toml`` — pulses against the centroid along the pulse axis;
-- Fig. 5: ``canyon.toml`` at α = 0 and α = 5, side by side, plus the traverse rate over seeds;
-- Fig. 6: ``milling_guided.toml`` — influence against centroid motion;
-- Fig. 7: ``milling.toml`` beside ``milling_guided.toml`` — the swarm's average yaw.
+- ``fig4``: ``pulse.toml`` at α = 5 and α = 0 — pulses against the centroid along the pulse axis;
+- ``fig5``: ``canyon.toml`` (cohesive flight) at α = 0 and α = 5 over ``--seeds`` seeds;
+- ``fig5b``: ``canyon_milling.toml`` (the milling swarm, as the paper flew Fig. 5b) at α = 5 and
+  α = 0, and ``canyon_milling_on_track.toml`` (α = 0, gap on the track), over ``--seeds`` seeds;
+- ``fig7``: ``milling.toml`` beside ``milling_guided.toml`` — Fig. 6's influence against the
+  centroid, Fig. 7's average yaw (circular and arithmetic mean), and on the sitl backend the
+  vehicles' roll and pitch from ATTITUDE;
+- ``tradeoff`` (kinematic only): the sweep ``scenarios/sweeps/alpha_tradeoff.toml``
+  (``alpha_tradeoff_held.toml``, the operator holding its planes throughout, is run by hand).
 
-and writes ``DIR/claims.md``: each claim of the paper with what we measured.
+Each experiment writes its section of ``DIR/claims.json`` (sections of earlier runs in DIR are
+kept), then ``DIR/claims.md`` is rendered from the whole file (``scenarios.claims``);
+``--docs docs/reproduction.md`` writes the same block into the page between this backend's
+markers and ``--figures DIR`` copies the figures and claims.json there.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import shutil
 import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 SCENARIOS = Path(__file__).resolve().parent
+EXPERIMENTS = ("fig4", "fig5", "fig5b", "fig7", "tradeoff")
+SWEEPS = {"tradeoff": SCENARIOS / "sweeps" / "alpha_tradeoff.toml"}  # section of claims.json -> sweep file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="where runs, figures and claims.md go")
+    parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="where runs, figures and claims go")
     parser.add_argument("--backend", choices=("kinematic", "sitl"), default="kinematic")
-    parser.add_argument("--seeds", type=int, default=10, help="seeds for the canyon traverse rate")
+    parser.add_argument("--seeds", type=int, help="seeds for the canyon runs (default: 10 kinematic, 1 sitl)")
+    parser.add_argument("--only", help=f"comma-separated experiments to run, of {', '.join(EXPERIMENTS)} (default: all; "
+                                       "sitl: all but tradeoff)")
+    parser.add_argument("--workers", type=int, default=2, help="kinematic: worker processes for the multi-seed runs and the sweep")
     parser.add_argument("--speed-factor", type=float, default=1.0, help="sitl backend: simulated time speed-up")
     parser.add_argument("--port-offset", type=int, default=0, help="sitl backend: add this to every port (beside other SITL runs)")
     parser.add_argument("--model", choices=("f450", "point"), help="sitl backend: the vehicle model (default: the scenarios')")
     parser.add_argument("--claims-only", action="store_true",
-                        help="run nothing: rebuild claims.md (and figures) from the runs already in --out")
-    parser.add_argument("--figures", type=Path, help="also copy the figures (PNG) here, e.g. docs/figures")
+                        help="run nothing: render claims.md (and --docs, --figures) from DIR/claims.json")
+    parser.add_argument("--figures", type=Path, help="also copy the figures (PNG) and claims.json here, e.g. docs/figures")
+    parser.add_argument("--docs", type=Path, help="write the claims block into this page, e.g. docs/reproduction.md")
 
 
 def _run(name: str, out: Path, backend: str, overrides: dict[str, Any], speed_factor: float,
@@ -60,20 +78,6 @@ def _pulse_response(run_dir: Path, axis_col: int, times: list[float], widths: li
     return out
 
 
-def _num(value: Any, unit: str = "", fmt: str = ".1f") -> str:
-    return "—" if value is None else f"{value:{fmt}}{unit}"
-
-
-def _yaw_spread(run_dir: Path) -> tuple[float, float]:
-    """(mean, sd) over time of the swarm's average-yaw rate of change (deg/s) from trajectories."""
-    from scenarios.plots import swarm_yaw_deg
-
-    traj = np.load(run_dir / "trajectories.npz")
-    yaw = np.unwrap(np.radians(swarm_yaw_deg(traj["heading_ned"])))
-    rate = np.degrees(np.diff(yaw) / np.diff(traj["t"]))
-    return float(np.mean(np.abs(rate))), float(np.std(rate))
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         return _reproduce(args)
@@ -86,96 +90,253 @@ def run(args: argparse.Namespace) -> int:
         return 1
 
 
+class _Runner:
+    """Runs scenario files on the chosen backend: one run into a directory, or many seeds."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.backend = args.backend
+        self.base: dict[str, Any] = {"vehicles.model": args.model} if args.model else {}
+
+    def one(self, name: str, out_dir: Path, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+        a = self.args
+        print(f"reproduce: {name} {overrides or ''} -> {out_dir}", flush=True)
+        return _run(name, out_dir, self.backend, {**self.base, **(overrides or {})}, a.speed_factor, a.port_offset)
+
+    def seeds(self, name: str, overrides: dict[str, Any], seeds: list[int], out: Path, tag: str) -> list[dict[str, Any]]:
+        """Metrics of ``name`` over ``seeds``: the first seed as a full run directory (figures),
+        the others in worker processes (kinematic) or as run directories (sitl)."""
+        from scenarios.claims import run_summary
+
+        first = self.one(name, out / tag, {**overrides, "run.seed": seeds[0]})
+        results = [run_summary(first, seeds[0])]
+        rest = seeds[1:]
+        if not rest:
+            return results
+        if self.backend == "kinematic":
+            from scenarios.sweep import run_point
+
+            with ProcessPoolExecutor(max_workers=max(1, self.args.workers)) as pool:
+                futures = [pool.submit(run_point, str(SCENARIOS / f"{name}.toml"), {**overrides, "run.seed": s}) for s in rest]
+                for seed, fut in zip(rest, futures):
+                    outcome = fut.result()
+                    if outcome["status"] != "ok":
+                        raise RuntimeError(f"{name} seed {seed}: {outcome['error']}")
+                    results.append(run_summary(outcome["metrics"], seed))
+        else:
+            for s in rest:
+                results.append(run_summary(self.one(name, out / f"{tag}_s{s}", {**overrides, "run.seed": s}), s))
+        return results
+
+
+def _load_average() -> str:
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
 def _reproduce(args: argparse.Namespace) -> int:
-    from scenarios.plots import plot_compare
+    from scenarios.claims import embed_in_doc, render
 
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    be, sf, po = args.backend, args.speed_factor, args.port_offset
-    base: dict[str, Any] = {"vehicles.model": args.model} if args.model else {}
-    print(f"reproduce: backend {be}, results in {out}/", flush=True)
-
-    def metrics_of(name: str) -> dict[str, Any]:
-        return json.loads((out / name / "metrics.json").read_text())
-
+    claims_path = out / "claims.json"
+    claims: dict[str, Any] = json.loads(claims_path.read_text()) if claims_path.exists() else {}
+    if claims.get("meta", {}).get("backend") not in (None, args.backend):
+        print(f"swarmgcs reproduce: {out} holds a {claims['meta']['backend']} reproduction; use another --out", file=sys.stderr)
+        return 2
+    default = [e for e in EXPERIMENTS if args.backend == "kinematic" or e != "tradeoff"]
+    only = default if not args.only else [e.strip() for e in args.only.split(",") if e.strip()]
+    unknown = [e for e in only if e not in EXPERIMENTS]
+    if unknown:
+        print(f"swarmgcs reproduce: --only: unknown experiment {unknown[0]!r}; experiments: {', '.join(EXPERIMENTS)}", file=sys.stderr)
+        return 2
+    if args.backend != "kinematic" and "tradeoff" in only:
+        print("swarmgcs reproduce: --only: the tradeoff sweep runs on the kinematic backend only", file=sys.stderr)
+        return 2
+    n_seeds = args.seeds or (10 if args.backend == "kinematic" else 1)
+    seeds = list(range(1, n_seeds + 1))
+    print(f"reproduce: backend {args.backend}, results in {out}/", flush=True)
     if not args.claims_only:
-        _run("pulse", out / "pulse", be, base, sf, po)
-        _run("pulse", out / "pulse_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po)
-        _run("canyon", out / "canyon_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po)
-        _run("canyon", out / "canyon_alpha5", be, base, sf, po)
-        _run("milling", out / "milling", be, base, sf, po)
-        _run("milling_guided", out / "milling_guided", be, base, sf, po)
-        rates: dict[float, list[tuple[bool, Any]]] = {}
-        for alpha in (0.0, 5.0):
-            passed = []
-            for seed in range(1, args.seeds + 1):
-                if be == "kinematic":
-                    from scenarios.config import load_scenario
-                    from scenarios.kinematic import run_kinematic
+        started = time.process_time(), time.monotonic()
+        runner = _Runner(args)
+        steps = {"fig4": _fig4, "fig5": _fig5, "fig5b": _fig5b, "fig7": _fig7, "tradeoff": _tradeoff}
+        for name in only:
+            claims.update(steps[name](runner, out, seeds))
+            claims["meta"] = _meta(args, seeds, claims.get("meta"), only)
+            claims_path.write_text(json.dumps(claims, indent=1, default=float), encoding="utf-8")
+        claims["meta"]["wall_time_s"] = round(time.monotonic() - started[1], 1)
+        claims["meta"]["cpu_time_s"] = round(time.process_time() - started[0], 1)
+        claims_path.write_text(json.dumps(claims, indent=1, default=float), encoding="utf-8")
+    if "meta" not in claims:
+        print(f"swarmgcs reproduce: {claims_path}: nothing measured yet", file=sys.stderr)
+        return 2
+    _figures(out)
+    text = render(claims)
+    (out / "claims.md").write_text(text, encoding="utf-8")
+    print(text)
+    if args.figures:
+        _copy_figures(out, args.figures, claims)
+    if args.docs:
+        embed_in_doc(args.docs, claims)
+        print(f"reproduce: claims written into {args.docs}", file=sys.stderr)
+    return 0
 
-                    m = run_kinematic(load_scenario(SCENARIOS / "canyon.toml",
-                                                    {"influence.alpha": alpha, "run.seed": seed})).metrics
-                else:
-                    m = _run("canyon", out / f"canyon_a{alpha:g}_s{seed}", be,
-                             {**base, "influence.alpha": alpha, "run.seed": seed}, sf, po)
-                passed.append((bool(m["traversed"]), m.get("traverse_time_s")))
-            rates[alpha] = passed
-        (out / "rates.json").write_text(json.dumps({str(k): v for k, v in rates.items()}))
-    rates = {float(k): [tuple(r) for r in v] for k, v in json.loads((out / "rates.json").read_text()).items()}
-    pulse, canyon_auto, canyon = metrics_of("pulse"), metrics_of("canyon_alpha0"), metrics_of("canyon_alpha5")
-    mill, mill_guided = metrics_of("milling"), metrics_of("milling_guided")
-    plot_compare(out / "canyon_alpha0", out / "canyon_alpha5", out / "fig5")
-    plot_compare(out / "milling", out / "milling_guided", out / "fig7")
 
+def _meta(args: argparse.Namespace, seeds: list[int], old: dict[str, Any] | None, only: list[str]) -> dict[str, Any]:
+    ran = sorted(set((old or {}).get("experiments", [])) | set(only), key=EXPERIMENTS.index)
+    parts = ["swarmgcs reproduce"] + ([f"--backend {args.backend}"] if args.backend != "kinematic" else [])
+    if args.model:
+        parts.append(f"--model {args.model}")
+    if args.backend != "kinematic":
+        parts.append(f"--speed-factor {args.speed_factor:g}")
+    if args.seeds:
+        parts.append(f"--seeds {args.seeds}")
+    return {"backend": args.backend, "model": args.model, "speed_factor": args.speed_factor if args.backend != "kinematic" else None,
+            "seeds": seeds, "experiments": ran, "command": " ".join(parts),
+            "generated_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": _load_average()}
+
+
+# -- experiments: each returns its sections of claims.json -----------------------------------
+def _fig4(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    from scenarios.claims import run_summary
     from scenarios.config import load_scenario
 
-    op = load_scenario(SCENARIOS / "pulse.toml").operator
+    guided = runner.one("pulse", out / "pulse")
+    runner.one("pulse", out / "pulse_alpha0", {"influence.alpha": 0.0})
+    scenario = load_scenario(SCENARIOS / "pulse.toml")
+    op = scenario.operator
     col = {"north": 0, "south": 0, "east": 1, "west": 1, "down": 2, "up": 2}[op["axis"]]
-    resp = _pulse_response(out / "pulse", col, op["times_s"], op["widths_s"], op["amplitudes_m"])
-    resp0 = _pulse_response(out / "pulse_alpha0", col, op["times_s"], op["widths_s"], op["amplitudes_m"])
-    yaw_auto, yaw_guided = _yaw_spread(out / "milling"), _yaw_spread(out / "milling_guided")
+    sign = -1.0 if op["axis"] in ("south", "west", "up") else 1.0
+    resp = [(a, sign * d) for a, d in _pulse_response(out / "pulse", col, op["times_s"], op["widths_s"], op["amplitudes_m"])]
+    resp0 = [(a, sign * d) for a, d in _pulse_response(out / "pulse_alpha0", col, op["times_s"], op["widths_s"], op["amplitudes_m"])]
+    return {"fig4": {"pulses": resp, "pulses_alpha0": resp0, "guided": run_summary(guided),
+                     "u_max": scenario.tuning.u_max, "follow": op["follow"]}}
 
-    def frac(rows: list[tuple[bool, Any]]) -> str:
-        ok = [t for p, t in rows if p]
-        mean_t = f" (mean traverse time {np.mean(ok):.1f} s)" if ok else ""
-        return f"{len(ok)}/{len(rows)} seeds{mean_t}"
 
-    lines = [
-        f"# Claims, measured ({be} backend)",
-        "",
-        "| claim (paper) | measured here |",
-        "|---|---|",
-        f"| Fig. 5a: autonomous swarm (α = 0) does not traverse the canyon | traversed in {frac(rates[0.0])}; seed 1: {_num(canyon_auto.get('agents_passed_fraction'), fmt='.0%')} of agents through |",
-        f"| Fig. 5b: with α = 5, B = 0.5 I, K = I the guided swarm traverses | traversed in {frac(rates[5.0])}; seed 1 at {_num(canyon['traverse_time_s'], ' s')}, {canyon['agents_breached_wall']} wall breaches, {canyon['n_groups_final']} group(s) at the end |",
-        "| Fig. 4: a pulse along one axis moves the centroid along that axis, in its direction | "
-        + "; ".join(f"pulse {a:+g} m: centroid {d:+.1f} m" for a, d in resp)
-        + " (α = 0: " + ", ".join(f"{d:+.1f} m" for _, d in resp0) + ") |",
-        f"| influence without destroying the swarm (milling retained) | milling_guided: m_group before {_num(mill_guided.get('m_group_before'), fmt='.2f')}, during {_num(mill_guided.get('m_group_during'), fmt='.2f')}, after {_num(mill_guided.get('m_group_after'), fmt='.2f')} (autonomous mean {_num(mill.get('m_group_mean'), fmt='.2f')}); groups at the end: {mill_guided['n_groups_final']} |",
-        f"| pulse.toml's stronger pulses | m_group before {_num(pulse.get('m_group_before'), fmt='.2f')}, after {_num(pulse.get('m_group_after'), fmt='.2f')}; groups at the end: {pulse['n_groups_final']} |",
-        f"| Fig. 7: average yaw departs from its milling pattern under influence | mean absolute rate of the average yaw {yaw_auto[0]:.1f} deg/s autonomous vs {yaw_guided[0]:.1f} deg/s guided (s.d. {yaw_auto[1]:.1f} vs {yaw_guided[1]:.1f}) |",
-    ]
-    if be == "kinematic":
-        lines.append("| Fig. 7: roll and pitch nearly identical | needs vehicle attitude: run with `--backend sitl` |")
-    else:
-        def att(m: dict[str, Any], axis: str) -> str:
-            return f"{_num(m.get(f'{axis}_mean_deg'), '°')} ± {_num(m.get(f'{axis}_sd_deg'), '°')}"
+def _fig5(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    from scenarios.config import load_scenario
 
-        lines.append(
-            "| Fig. 7: yaw departs under influence while roll and pitch stay alike (ATTITUDE telemetry) | "
-            f"autonomous mill: roll {att(mill, 'roll')}, pitch {att(mill, 'pitch')}, yaw s.d. {_num(mill.get('yaw_sd_deg'), '°')}; "
-            f"guided: roll {att(mill_guided, 'roll')}, pitch {att(mill_guided, 'pitch')}, yaw s.d. {_num(mill_guided.get('yaw_sd_deg'), '°')} |")
-    (out / "claims.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    (out / "claims.json").write_text(json.dumps({"canyon_rates": {str(k): v for k, v in rates.items()},
-                                                 "pulse_response": resp, "pulse_response_alpha0": resp0,
-                                                 "yaw_rate_auto": yaw_auto, "yaw_rate_guided": yaw_guided}, indent=2))
-    print("\n".join(lines))
-    if args.figures:
-        args.figures.mkdir(parents=True, exist_ok=True)
-        for src, dst in ((out / "pulse" / "influence_centroid.png", "fig4_pulse_influence_centroid.png"),
-                         (out / "fig5" / "compare_trajectories3d.png", "fig5_canyon_trajectories.png"),
-                         (out / "milling_guided" / "influence_centroid.png", "fig6_influence_centroid.png"),
-                         (out / "fig7" / "compare_yaw.png", "fig7_yaw.png"),
-                         (out / "milling_guided" / "order.png", "milling_guided_order.png")):
-            shutil.copyfile(src, args.figures / dst)
-        print(f"reproduce: figures copied to {args.figures}/", file=sys.stderr)
-    return 0
+    auto = runner.seeds("canyon", {"influence.alpha": 0.0}, seeds, out, "canyon_alpha0")
+    guided = runner.seeds("canyon", {}, seeds, out, "canyon_alpha5")
+    return {"fig5a": {"runs": auto}, "fig5_parallel": {"runs": guided, "u_max": load_scenario(SCENARIOS / "canyon.toml").tuning.u_max}}
+
+
+def _fig5b(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    from scenarios.config import load_scenario
+
+    s = load_scenario(SCENARIOS / "canyon_milling.toml")
+    guided = runner.seeds("canyon_milling", {}, seeds, out, "canyon_milling_alpha5")
+    result: dict[str, Any] = {"fig5b": {"runs": guided, "u_max": s.tuning.u_max, "nudge_on_s": s.operator["nudge_on_s"],
+                                        "nudge_off_s": s.operator["nudge_off_s"]}}
+    if runner.backend == "kinematic":  # the controls: cheap here, minutes of flight over MAVLink
+        result["fig5b_alpha0"] = {"runs": runner.seeds("canyon_milling", {"influence.alpha": 0.0}, seeds, out, "canyon_milling_alpha0")}
+        on_track = load_scenario(SCENARIOS / "canyon_milling_on_track.toml")
+        result["fig5b_on_track"] = {
+            "runs": runner.seeds("canyon_milling_on_track", {}, seeds, out, "canyon_milling_on_track"),
+            "wall_ahead_m": on_track.environment.walls[0].north_min_m - float(on_track.spawn_center_ned[0])}
+    return result
+
+
+def _fig7(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    from scenarios.claims import run_summary
+    from scenarios.config import load_scenario
+    from scenarios.plots import load_run
+
+    auto = runner.one("milling", out / "milling")
+    guided = runner.one("milling_guided", out / "milling_guided")
+    scenario = load_scenario(SCENARIOS / "milling_guided.toml")
+    a_ts, g_ts = load_run(out / "milling")["ts"], load_run(out / "milling_guided")["ts"]
+    op = scenario.operator
+    settled = float(auto.get("settled_at_s") or 20.0)
+    calm = a_ts["t"] >= settled
+    yaw_a = a_ts["yaw_arith_mean_deg"][calm]
+    windows = []
+    axis_deg = {"north": 0.0, "east": 90.0, "south": 180.0, "west": -90.0}.get(op["axis"])
+    widths = op["widths_s"] * len(op["times_s"]) if len(op["widths_s"]) == 1 else op["widths_s"]
+    if axis_deg is not None:
+        for start, width, amp in zip(op["times_s"], widths, op["amplitudes_m"]):
+            heading = axis_deg if amp > 0 else ((axis_deg + 360.0) % 360.0) - 180.0
+            def window_mean(ts: dict[str, np.ndarray]) -> float | None:
+                w = (ts["t"] >= start + width / 2) & (ts["t"] < start + width)
+                v = ts["yaw_arith_mean_deg"][w]
+                v = v[np.isfinite(v)]
+                return float(v.mean()) if v.size else None
+            windows.append({"start_s": start, "heading_deg": heading, "guided_arith_deg": window_mean(g_ts),
+                            "autonomous_arith_deg": window_mean(a_ts)})
+    section: dict[str, Any] = {
+        "yaw_autonomous": {"arith_mean_deg": float(np.nanmean(yaw_a)), "arith_sd_deg": float(np.nanstd(yaw_a)),
+                           "resultant_mean": float(np.nanmean(a_ts["p_group"][calm]))},
+        "yaw_pulses": windows, "settled_at_s": settled, "attitude": None}
+    if np.isfinite(a_ts["roll_mean_deg"]).any() and np.isfinite(g_ts["roll_mean_deg"]).any():
+        from scenarios.metrics import ks_statistic
+
+        att: dict[str, Any] = {}
+        g_calm = g_ts["t"] >= settled
+        for ax in ("roll", "pitch"):
+            va = a_ts[f"{ax}_mean_deg"][calm]
+            vg = g_ts[f"{ax}_mean_deg"][g_calm]
+            va, vg = va[np.isfinite(va)], vg[np.isfinite(vg)]
+            att[f"{ax}_ks"] = ks_statistic(va, vg) if va.size and vg.size else None
+            att[f"{ax}_mean_auto"], att[f"{ax}_sd_auto"] = float(va.mean()), float(va.std())
+            att[f"{ax}_mean_guided"], att[f"{ax}_sd_guided"] = float(vg.mean()), float(vg.std())
+        section["attitude"] = att
+    return {"fig7": section,
+            "milling": {"guided": run_summary(guided), "autonomous": run_summary(auto), "u_max": scenario.tuning.u_max}}
+
+
+def _tradeoff(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    from scenarios.sweep import load_sweep, run_sweep
+    from scenarios.tradeoff import tradeoff_rows
+
+    sections: dict[str, Any] = {}
+    for section, path in SWEEPS.items():
+        plan = load_sweep(path)
+        records = run_sweep(plan, out / path.stem, workers=max(1, runner.args.workers),
+                            log=lambda line: print(line, flush=True))
+        rows = tradeoff_rows(records, plan.swept_keys)
+        for row in rows:
+            for k, v in row.items():
+                if isinstance(v, float) and not math.isfinite(v):
+                    row[k] = None
+        fixed = {k: v for k, v in plan.points[0].items() if k not in plan.swept_keys} if plan.points else {}
+        sections[section] = {"rows": rows, "sweep": str(path.relative_to(SCENARIOS.parent)), "fixed": fixed,
+                             "scenario": plan.scenario.name, "figure": f"{path.stem}.png",
+                             "failed": sum(r["status"] != "ok" for r in records)}
+    return sections
+
+
+# -- figures ----------------------------------------------------------------------------------
+FIGURES = (  # (source in DIR, name in --figures)
+    ("pulse/influence_centroid.png", "fig4_pulse_influence_centroid.png"),
+    ("fig5/compare_trajectories3d.png", "fig5_canyon_trajectories.png"),
+    ("fig5b/compare_trajectories3d.png", "fig5b_canyon_milling_trajectories.png"),
+    ("canyon_milling_alpha5/order.png", "fig5b_canyon_milling_order.png"),
+    ("milling_guided/influence_centroid.png", "fig6_influence_centroid.png"),
+    ("fig7/compare_yaw.png", "fig7_yaw.png"),
+    ("milling_guided/order.png", "milling_guided_order.png"),
+    ("alpha_tradeoff/alpha_tradeoff.png", "alpha_tradeoff.png"),
+)
+
+
+def _figures(out: Path) -> None:
+    from scenarios.plots import plot_compare
+
+    for a, b, dst in (("canyon_alpha0", "canyon_alpha5", "fig5"), ("canyon_milling_alpha0", "canyon_milling_alpha5", "fig5b"),
+                      ("milling", "milling_guided", "fig7")):
+        if (out / a / "metrics.json").exists() and (out / b / "metrics.json").exists():
+            plot_compare(out / a, out / b, out / dst)
+
+
+def _copy_figures(out: Path, figures: Path, claims: dict[str, Any]) -> None:
+    from scenarios.claims import block_name
+
+    figures.mkdir(parents=True, exist_ok=True)
+    name = block_name(claims["meta"])
+    prefix = "" if name == "kinematic" else f"{name}_"
+    for src, dst in FIGURES:
+        if (out / src).exists():
+            shutil.copyfile(out / src, figures / f"{prefix}{dst}")
+    (figures / f"claims_{name}.json").write_text(json.dumps(claims, indent=1, default=float), encoding="utf-8")
+    print(f"reproduce: figures and claims_{name}.json copied to {figures}/", file=sys.stderr)

@@ -33,7 +33,10 @@ from typing import Any
 
 import numpy as np
 
-SCENARIOS = Path(__file__).resolve().parent
+from gcs.extras import require
+from gcs.resources import data_path
+
+SCENARIOS = data_path("scenarios")  # the shipped scenario files (package data)
 EXPERIMENTS = ("fig4", "fig5", "fig5b", "fig7", "tradeoff")
 SWEEPS = {"tradeoff": SCENARIOS / "sweeps" / "alpha_tradeoff.toml"}  # section of claims.json -> sweep file
 
@@ -79,6 +82,7 @@ def _pulse_response(run_dir: Path, axis_col: int, times: list[float], widths: li
 
 
 def run(args: argparse.Namespace) -> int:
+    require("matplotlib")  # the figures are the point: say so before an hour of runs
     try:
         return _reproduce(args)
     except RuntimeError as exc:

@@ -35,8 +35,10 @@ import csv
 import hashlib
 import itertools
 import json
+import logging
 import math
 import os
+import sys
 import tomllib
 import traceback
 from collections.abc import Callable, Iterable, Mapping
@@ -46,9 +48,14 @@ from typing import Any
 
 import numpy as np
 
+from gcs.extras import missing_extra
+from gcs.logs import setup_from_env
+from scenarios.catalog import shipped_names, shipped_path
 from scenarios.config import ScenarioError, load_scenario, read_text_file
 
 __all__ = ["SweepPlan", "SweepError", "load_sweep", "run_point", "run_sweep", "write_results"]
+
+log = logging.getLogger(__name__)
 
 SWEEP_KEYS = {"scenario", "mode", "samples", "seed", "metric", "plot", "fixed", "grid", "random"}
 PLOTS = ("summary", "tradeoff")
@@ -97,6 +104,8 @@ def load_sweep(path: str | Path) -> SweepPlan:
     if not isinstance(table.get("scenario"), str) or not table["scenario"].strip() or "\0" in table["scenario"]:
         raise _fail(source, "scenario", "required: the scenario file to sweep (relative to the sweep file)")
     scenario = (source.parent / table["scenario"]).resolve()
+    if not scenario.exists() and table["scenario"] in shipped_names():  # scenario = "canyon": the shipped one
+        scenario = shipped_path(table["scenario"])
     mode = table.get("mode", "grid")
     if mode not in ("grid", "random"):
         raise _fail(source, "mode", f"expected 'grid' or 'random', got {mode!r}")
@@ -164,9 +173,11 @@ def run_point(scenario_path: str, overrides: dict[str, Any]) -> dict[str, Any]:
 
         result = run_kinematic(load_scenario(scenario_path, overrides))
         metrics = {k: v for k, v in result.metrics.items() if isinstance(v, (bool, int, float, str)) or v is None}
+        log.info("point %s: ok", json.dumps(overrides, default=str, sort_keys=True))
         return {"status": "ok", "error": "", "metrics": metrics}
     except Exception as exc:  # noqa: BLE001 - the sweep records every failure instead of dying
         last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        log.warning("point %s: failed: %s", json.dumps(overrides, default=str, sort_keys=True), last)
         return {"status": "failed", "error": last, "metrics": {}}
 
 
@@ -191,7 +202,7 @@ def _submitter(scheduler: str, workers: int | None) -> tuple[Callable[..., Any],
     if scheduler == "local":
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        pool = ProcessPoolExecutor(max_workers=workers or max(1, (os.cpu_count() or 2)))
+        pool = ProcessPoolExecutor(max_workers=workers or max(1, (os.cpu_count() or 2)), initializer=setup_from_env)
         return pool.submit, as_completed, lambda: pool.shutdown(wait=True, cancel_futures=True)
     from dask.distributed import Client, as_completed as dask_completed
 
@@ -253,15 +264,22 @@ def write_results(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path)
             writer.writerow([r["id"], r["status"], r["error"], *(_scalar(r["params"].get(k, "")) for k in param_keys),
                              *(_scalar(r["metrics"].get(k, "")) for k in metric_keys)])
     os.replace(tmp, out_dir / "results.csv")
-    _summary_plot(plan, records, out_dir)
     if plan.plot == "tradeoff":
-        from scenarios.plots import plot_tradeoff
         from scenarios.tradeoff import tradeoff_rows, write_tradeoff_csv
 
         rows = tradeoff_rows(records, plan.swept_keys)
         if rows:
             write_tradeoff_csv(rows, out_dir / "tradeoff.csv")
+    try:
+        _summary_plot(plan, records, out_dir)
+        if plan.plot == "tradeoff" and rows:
+            from scenarios.plots import plot_tradeoff
+
             plot_tradeoff(rows, out_dir / f"{plan.source.stem}.png", title=f"{plan.scenario.stem}: {plan.source.stem}")
+    except ImportError as exc:  # matplotlib missing: results.csv stands, the figure does not
+        if missing_extra(exc) is None:
+            raise
+        print(f"sweep: summary.png skipped: {missing_extra(exc)}", file=sys.stderr)
 
 
 def _summary_plot(plan: SweepPlan, records: list[dict[str, Any]], out_dir: Path) -> None:

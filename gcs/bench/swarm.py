@@ -5,6 +5,10 @@ Both run in the same process on the same starting swarm (agents uniform in a bal
 figure is the median over the steps timed. Zones: "paper" r_r=1, dr_o=2, dr_a=14 (the
 CouzinParams defaults, inside the range Couzin et al. 2002 explore: dr_o in 0..15, dr_a
 in 0..15) and "small" r_r=1, dr_o=1, dr_a=2 (a dense swarm's local view).
+
+``step_ckdtree`` is the plain scipy cKDTree reference step that ``swarmgcs bench swarm`` sets
+beside the runner (``scenarios.bench``, which runs this benchmark first: the runner lives in
+``scenarios``, and ``gcs`` never imports it). scipy is a dev dependency.
 """
 
 from __future__ import annotations
@@ -18,10 +22,10 @@ import time
 import numpy as np
 
 from gcs.swarm import step
-from gcs.swarm.reference import step_numpy
+from gcs.swarm.reference import step_numpy, turn_numpy
 from gcs.types import CouzinParams, Environment, SwarmState
 
-__all__ = ["main"]
+__all__ = ["DENSITY", "ZONES", "main", "step_ckdtree"]
 
 DENSITY = 0.1  # agents per m^3 (mean spacing about 2.2 m)
 SIZES = (16, 100, 1000, 10_000)
@@ -63,6 +67,50 @@ def _median_numpy(state: SwarmState, params: CouzinParams, steps: int, budget_s:
         pos, head = step_numpy(pos, head, params, rng)
         times.append(time.perf_counter() - t0)
     return float(np.median(times)), len(times)
+
+
+def step_ckdtree(pos: np.ndarray, heading: np.ndarray, params: CouzinParams,
+                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """One free-space step with the neighbours from a scipy cKDTree (``query_pairs`` within
+    r_a), the zone sums by ``np.bincount``, eq. (4) with unit d_i, then the numpy turn and
+    noise of ``gcs.swarm.reference``: what a careful plain-Python implementation does."""
+    from scipy.spatial import cKDTree
+
+    n = len(pos)
+    h = heading / np.linalg.norm(heading, axis=1, keepdims=True)
+    pairs = cKDTree(pos).query_pairs(params.r_a, output_type="ndarray")
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    x = pos[j] - pos[i]
+    dist = np.linalg.norm(x, axis=1)
+    keep = dist > 0
+    i, j, x, dist = i[keep], j[keep], x[keep], dist[keep]
+    x /= dist[:, None]
+    if params.fov_deg < 360.0:
+        seen = np.einsum("pk,pk->p", h[i], x) >= np.cos(np.radians(params.fov_deg) / 2.0)
+        i, j, x, dist = i[seen], j[seen], x[seen], dist[seen]
+    zone = np.where(dist < params.r_r, 0, np.where(dist < params.r_o, 1, 2))
+
+    def zsum(z: int, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sel = zone == z
+        count = np.bincount(i[sel], minlength=n)
+        total = np.stack([np.bincount(i[sel], weights=v[sel, k], minlength=n) for k in range(3)], axis=1)
+        return count, total
+
+    n_r, d_r = zsum(0, -x)
+    n_o, d_o = zsum(1, h[j])
+    n_a, d_a = zsum(2, x)
+    if params.include_self_in_orientation:
+        d_o = d_o + h * (n_o > 0)[:, None]
+
+    def unit(v: np.ndarray) -> np.ndarray:
+        norm = np.linalg.norm(v, axis=1, keepdims=True)
+        return np.divide(v, norm, out=np.zeros_like(v), where=norm > 1e-12)
+
+    both = 0.5 * (unit(d_o) + unit(d_a))
+    d = np.where((n_r > 0)[:, None], d_r, np.where(((n_o > 0) & (n_a > 0))[:, None], both,
+                 np.where((n_o > 0)[:, None], d_o, np.where((n_a > 0)[:, None], d_a, h))))
+    new = turn_numpy(h, d, params, rng)
+    return pos + params.speed_m_s * params.tau_s * new, new
 
 
 def cold_compile_s() -> float:

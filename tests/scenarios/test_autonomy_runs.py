@@ -7,7 +7,7 @@ import pytest
 
 from scenarios.config import scenario_from_mapping
 from scenarios.kinematic import run_kinematic
-from scenarios.metrics import TIMESERIES_COLUMNS
+from gcs.loop.metrics import TIMESERIES_COLUMNS
 
 
 def short(alpha: float):

@@ -136,8 +136,9 @@ def render(claims: Mapping[str, Any]) -> str:
     where = "kinematic backend (the model alone)" if backend == "kinematic" else (
         f"sitl backend: {meta.get('n_vehicles', 16)} `{meta.get('model') or 'scenario-model'}` vehicles over MAVLink, "
         f"speed factor {_f(meta.get('speed_factor'), 'g')}")
+    commit = f", commit {meta['commit']}" if meta.get("commit") else ""
     out = [f"Measured on the {where}; `{meta.get('command', 'swarmgcs reproduce')}`, "
-           f"{meta.get('generated_utc', '?')} (load average {meta.get('load_average', '?')}).", ""]
+           f"{meta.get('generated_utc', '?')}{commit} (load average {meta.get('load_average', '?')}).", ""]
     out += _canyon_table(claims, backend)
     out += _pulse_and_mill_table(claims, backend)
     for section in ("tradeoff", "tradeoff_held"):

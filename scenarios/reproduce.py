@@ -133,6 +133,22 @@ class _Runner:
         return results
 
 
+def _commit() -> str | None:
+    """The checkout's git commit (and '+changes' if it has uncommitted ones), when there is one."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
+
+
 def _load_average() -> str:
     try:
         return ", ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -199,7 +215,8 @@ def _meta(args: argparse.Namespace, seeds: list[int], old: dict[str, Any] | None
         parts.append(f"--seeds {args.seeds}")
     return {"backend": args.backend, "model": args.model, "speed_factor": args.speed_factor if args.backend != "kinematic" else None,
             "seeds": seeds, "experiments": ran, "command": " ".join(parts),
-            "generated_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": _load_average()}
+            "generated_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": _load_average(),
+            "commit": _commit()}
 
 
 # -- experiments: each returns its sections of claims.json -----------------------------------

@@ -112,8 +112,9 @@ def rollout(cfg, tuning: Tuning, seconds: float, *, env: Environment | None = No
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_pulses_move_the_centroid_along_the_axis_in_the_pulse_direction(seed):
-    c5, _ = rollout(PULSES, PAPER, 19.0, seed=seed)
-    c0, _ = rollout(PULSES, PAPER.with_(alpha=0.0), 19.0, seed=seed)
+    riding = {**PULSES, "follow": 1.0}  # the plane rides on the centroid: docs/vr_input.md's figures
+    c5, _ = rollout(riding, PAPER, 19.0, seed=seed)
+    c0, _ = rollout(riding, PAPER.with_(alpha=0.0), 19.0, seed=seed)
     # c[k] is after step k+1, i.e. at t = (k+1) * 0.1 s; pulses 5-8 s (+5 m) and 15-18 s (-5 m)
     def dvel(c, a, b):  # change of the centroid's east velocity across [a, b] s
         v = np.diff(c[:, 1]) / 0.1

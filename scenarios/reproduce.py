@@ -291,7 +291,7 @@ def _fig7(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
                            "resultant_mean": float(np.nanmean(a_ts["p_group"][calm]))},
         "yaw_pulses": windows, "settled_at_s": settled, "attitude": None}
     if np.isfinite(a_ts["roll_mean_deg"]).any() and np.isfinite(g_ts["roll_mean_deg"]).any():
-        from scenarios.metrics import ks_statistic
+        from gcs.loop.metrics import ks_statistic
 
         att: dict[str, Any] = {}
         g_calm = g_ts["t"] >= settled

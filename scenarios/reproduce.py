@@ -9,8 +9,8 @@ Experiments (``--only`` picks some; all by default on the kinematic backend):
 - ``fig7``: ``milling.toml`` beside ``milling_guided.toml`` — Fig. 6's influence against the
   centroid, Fig. 7's average yaw (circular and arithmetic mean), and on the sitl backend the
   vehicles' roll and pitch from ATTITUDE;
-- ``tradeoff`` (kinematic only): the sweep ``scenarios/sweeps/alpha_tradeoff.toml``
-  (``alpha_tradeoff_held.toml``, the operator holding its planes throughout, is run by hand).
+- ``tradeoff`` (kinematic only): the sweeps ``scenarios/sweeps/alpha_tradeoff.toml`` (the
+  canyon operator nudging) and ``alpha_tradeoff_held.toml`` (holding its planes throughout).
 
 Each experiment writes its section of ``DIR/claims.json`` (sections of earlier runs in DIR are
 kept), then ``DIR/claims.md`` is rendered from the whole file (``scenarios.claims``);
@@ -38,7 +38,8 @@ from gcs.resources import data_path
 
 SCENARIOS = data_path("scenarios")  # the shipped scenario files (package data)
 EXPERIMENTS = ("fig4", "fig5", "fig5b", "fig7", "tradeoff")
-SWEEPS = {"tradeoff": SCENARIOS / "sweeps" / "alpha_tradeoff.toml"}  # section of claims.json -> sweep file
+SWEEPS = {"tradeoff": SCENARIOS / "sweeps" / "alpha_tradeoff.toml",  # section of claims.json -> sweep file
+          "tradeoff_held": SCENARIOS / "sweeps" / "alpha_tradeoff_held.toml"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -338,6 +339,7 @@ FIGURES = (  # (source in DIR, name in --figures)
     ("fig7/compare_yaw.png", "fig7_yaw.png"),
     ("milling_guided/order.png", "milling_guided_order.png"),
     ("alpha_tradeoff/alpha_tradeoff.png", "alpha_tradeoff.png"),
+    ("alpha_tradeoff_held/alpha_tradeoff_held.png", "alpha_tradeoff_held.png"),
 )
 
 

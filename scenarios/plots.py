@@ -5,7 +5,8 @@
   pulse response and Fig. 6's influence against centroid motion).
 - ``trajectories3d.*``: every agent's path in 3-D with the walls and the centroid's
   ground-plane projection (Fig. 5); ``compare_trajectories3d.*`` puts two runs side by side.
-- ``yaw.*``: the swarm's average yaw over time (Fig. 7); side by side in ``compare_yaw.*``.
+- ``yaw.*``: the swarm's average yaw over time (Fig. 7), as the circular mean and as the
+  arithmetic mean of yaw in (-180, 180], influenced ticks shaded; side by side in ``compare_yaw.*``.
 
 Matplotlib runs on the Agg backend: no display is needed.
 """
@@ -23,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["load_run", "plot_compare", "plot_run", "swarm_yaw_deg"]
+__all__ = ["load_run", "plot_compare", "plot_run", "plot_tradeoff", "swarm_yaw_deg"]
 
 AXES = ("n", "e", "d")
 AXIS_NAMES = {"n": "north", "e": "east", "d": "down"}
@@ -151,12 +152,25 @@ def _yaw_series(run: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
     return run["traj"]["t"], swarm_yaw_deg(run["traj"]["heading_ned"])
 
 
+def _yaw_lines(ax: plt.Axes, run: dict[str, Any], series: tuple[np.ndarray, np.ndarray]) -> None:
+    """The circular mean (purple) and, where recorded, the arithmetic mean of yaw in (-180, 180]
+    (orange: about 0 for a mill, the paper's "hovers around zero")."""
+    ax.plot(*_break_wraps(*series), color="tab:purple", label="circular mean")
+    ts = run["ts"]
+    if "yaw_arith_mean_deg" in ts and np.isfinite(ts["yaw_arith_mean_deg"]).any():
+        ax.plot(ts["t"], ts["yaw_arith_mean_deg"], color="tab:orange", lw=0.9, label="arithmetic mean in (−180°, 180°]")
+        ax.legend(fontsize=8, loc="upper right")
+    if "influenced" in ts and np.nansum(ts["influenced"]) > 0:
+        on = ts["influenced"] > 0
+        ax.fill_between(ts["t"], -180, 180, where=on, color="tab:red", alpha=0.08, lw=0)
+
+
 def _yaw(run: dict[str, Any], out_dir: Path) -> list[Path]:
     series = _yaw_series(run)
     if series is None:
         return []
     fig, ax = plt.subplots(figsize=(8, 3.2))
-    ax.plot(*_break_wraps(*series), color="tab:purple")
+    _yaw_lines(ax, run, series)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("average yaw (deg)")
     ax.set_ylim(-180, 180)
@@ -189,7 +203,7 @@ def plot_compare(run_a: Path, run_b: Path, out_dir: Path) -> list[Path]:
     if ya is not None and yb is not None:
         fig, axes = plt.subplots(1, 2, figsize=(14, 3.2), sharey=True)
         for ax, run, series in zip(axes, (a, b), (ya, yb)):
-            ax.plot(*_break_wraps(*series), color="tab:purple")
+            _yaw_lines(ax, run, series)
             ax.set_xlabel("time (s)")
             ax.set_title(_title(run), fontsize=9)
             ax.grid(alpha=0.3)
@@ -197,3 +211,43 @@ def plot_compare(run_a: Path, run_b: Path, out_dir: Path) -> list[Path]:
         axes[0].set_ylim(-180, 180)
         written += _save(fig, out_dir, "compare_yaw")
     return written
+
+
+def plot_tradeoff(rows: list[dict[str, Any]], out_path: Path, *, title: str = "") -> Path:
+    """Task success (traverse rate) against autonomy retained (autonomy_share_during), one point
+    per α, one series per setting of the other swept keys; error bars: s.d. over seeds
+    (autonomy) and the binomial standard error (rate). Beside it, m_group_during against α."""
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    series: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        others = {k: v for k, v in row.items() if "." in k and k != "influence.alpha"}
+        label = ", ".join(f"{k.split('.')[-1]} = {v:g}" if isinstance(v, (int, float)) else f"{k.split('.')[-1]} = {v}"
+                          for k, v in others.items()) or "all"
+        series.setdefault(label, []).append(row)
+    for label, pts in series.items():
+        pts = sorted(pts, key=lambda r: r.get("influence.alpha") or 0.0)
+        x = [r["autonomy_share_during_mean"] for r in pts]
+        y = [r["traverse_rate"] if r["traverse_rate"] is not None else np.nan for r in pts]
+        line = ax.errorbar(x, y, xerr=[r["autonomy_share_during_sd"] or 0.0 for r in pts],
+                           yerr=[r["traverse_rate_se"] or 0.0 for r in pts], marker="o", capsize=3, label=label)
+        for r, xi, yi in zip(pts, x, y):
+            ax.annotate(f"α={r.get('influence.alpha', '?'):g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        alphas = [r.get("influence.alpha") or 0.0 for r in pts]
+        ax2.errorbar(alphas, [r["m_group_during_mean"] if r["m_group_during_mean"] is not None else np.nan for r in pts],
+                     yerr=[r["m_group_during_sd"] or 0.0 for r in pts], marker="o", capsize=3,
+                     color=line.lines[0].get_color(), label=label)
+    ax.set_xlabel("autonomy retained: autonomy_share_during (α = 0: 1 by definition)")
+    ax.set_ylabel("task success: traverse rate over seeds")
+    ax.set_xlim(0, 1.05)
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax2.set_xlabel("α")
+    ax2.set_ylabel("m_group_during (α = 0: whole run after settling)")
+    ax2.set_ylim(0, 1)
+    ax2.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(out_path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return out_path

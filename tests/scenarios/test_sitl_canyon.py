@@ -50,4 +50,7 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offse
     t_on = ts["t"][on]
     assert 9.5 <= t_on[0] <= 10.8 and 17.0 <= t_on[-1] <= 18.5, (t_on[0], t_on[-1])
     i0, i1 = np.searchsorted(ts["t"], 10.0), np.searchsorted(ts["t"], 18.0)
-    assert ts["centroid_e"][i1] - ts["centroid_e"][i0] > 5.0
+    # the nudging pulse (pulse.toml: influence.u_max 0.5, the plane stays where the pulse put it)
+    # moves the centroid ~4 m east in those 8 s; the plane that rode with the swarm pushed it 8+ m
+    moved_e = ts["centroid_e"][i1] - ts["centroid_e"][i0]
+    assert moved_e > 2.5, moved_e

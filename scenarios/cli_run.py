@@ -10,7 +10,16 @@ from typing import Any
 
 from scenarios.config import SCHEMA, ScenarioError, load_scenario, parse_overrides
 
-__all__ = ["add_arguments", "run", "execute"]
+__all__ = ["add_arguments", "run", "execute", "sitl_speed_factor"]
+
+SITL_SPEED_LOCKSTEP = 10.0  # lockstep's default ceiling: 16 F450s + the GCS reach it on a quiet 2-core box
+
+
+def sitl_speed_factor(speed_factor: float | None, lockstep: bool) -> float:
+    """The speed factor a sitl run uses: as given, else lockstep's ceiling, else real time."""
+    if speed_factor is not None:
+        return speed_factor
+    return SITL_SPEED_LOCKSTEP if lockstep else 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,7 +30,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, help="override run.seed")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a scenario key with a TOML value, e.g. --set swarm.dr_o=2 (repeatable)")
-    parser.add_argument("--speed-factor", type=float, default=1.0, help="sitl: simulated time runs this many times faster")
+    parser.add_argument("--speed-factor", type=float, default=None,
+                        help="sitl: simulated time runs up to this many times faster than real time "
+                             f"(default {SITL_SPEED_LOCKSTEP:g} in lockstep, 1 without)")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
+                        help="sitl: the GCS and the vehicles on one clock: exact rates, never a late tick, "
+                             "as fast as the CPUs allow up to --speed-factor (default on)")
+    parser.add_argument("--port-offset", type=int, default=0,
+                        help="sitl: add this to every port (beside a real SITL or other runs)")
     parser.add_argument("--record", type=Path, metavar="FILE",
                         help="record the operator's controller samples to FILE (JSONL; replay with operator.kind=replay)")
     parser.add_argument("--no-plots", action="store_true", help="skip the plots")
@@ -102,9 +118,14 @@ def run(args: argparse.Namespace) -> int:
             overrides["run.seed"] = args.seed
         name = Path(args.scenario).stem
         out_dir = args.out or Path("runs") / f"{name}-{args.backend}"
+        options = None
+        if args.backend == "sitl":
+            from gcs.loop.sitl_backend import SitlOptions
+
+            options = SitlOptions(port_offset=args.port_offset, lockstep=args.lockstep)
         metrics = execute(args.scenario, backend=args.backend, out_dir=out_dir, overrides=overrides,
-                          speed_factor=args.speed_factor, plots=not args.no_plots, quiet=args.quiet,
-                          record_path=args.record)
+                          speed_factor=sitl_speed_factor(args.speed_factor, args.lockstep), plots=not args.no_plots,
+                          quiet=args.quiet, record_path=args.record, sitl_options=options)
     except ScenarioError as exc:
         print(f"swarmgcs run: {exc}", file=sys.stderr)
         return 2

@@ -28,23 +28,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="where runs, figures and claims.md go")
     parser.add_argument("--backend", choices=("kinematic", "sitl"), default="kinematic")
     parser.add_argument("--seeds", type=int, default=10, help="seeds for the canyon traverse rate")
-    parser.add_argument("--speed-factor", type=float, default=1.0, help="sitl backend: simulated time speed-up")
+    parser.add_argument("--speed-factor", type=float, default=None,
+                        help="sitl backend: simulated time runs up to this many times faster than real time "
+                             "(default 10 in lockstep, 1 without)")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
+                        help="sitl backend: the GCS and the vehicles on one clock (exact rates, as fast as the "
+                             "CPUs allow up to --speed-factor; default on)")
     parser.add_argument("--port-offset", type=int, default=0, help="sitl backend: add this to every port (beside other SITL runs)")
-    parser.add_argument("--model", choices=("f450", "point"), help="sitl backend: the vehicle model (default: the scenarios')")
+    parser.add_argument("--model", choices=("f450", "point"),
+                        help="sitl backend: the vehicle model (default: the scenarios', f450)")
     parser.add_argument("--claims-only", action="store_true",
                         help="run nothing: rebuild claims.md (and figures) from the runs already in --out")
     parser.add_argument("--figures", type=Path, help="also copy the figures (PNG) here, e.g. docs/figures")
 
 
 def _run(name: str, out: Path, backend: str, overrides: dict[str, Any], speed_factor: float,
-         port_offset: int = 0) -> dict[str, Any]:
+         port_offset: int = 0, lockstep: bool = True) -> dict[str, Any]:
     from scenarios.cli_run import execute
 
     options = None
-    if backend == "sitl" and port_offset:
+    if backend == "sitl":
         from gcs.loop.sitl_backend import SitlOptions
 
-        options = SitlOptions(port_offset=port_offset)
+        options = SitlOptions(port_offset=port_offset, lockstep=lockstep)
     return execute(SCENARIOS / f"{name}.toml", backend=backend, out_dir=out, overrides=overrides,
                    speed_factor=speed_factor, quiet=True, sitl_options=options)
 
@@ -91,7 +97,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    be, sf, po = args.backend, args.speed_factor, args.port_offset
+    from scenarios.cli_run import sitl_speed_factor
+
+    be, po = args.backend, args.port_offset
+    sf = sitl_speed_factor(args.speed_factor, args.lockstep) if be == "sitl" else 1.0
+    ls = args.lockstep
     base: dict[str, Any] = {"vehicles.model": args.model} if args.model else {}
     print(f"reproduce: backend {be}, results in {out}/", flush=True)
 
@@ -99,12 +109,12 @@ def _reproduce(args: argparse.Namespace) -> int:
         return json.loads((out / name / "metrics.json").read_text())
 
     if not args.claims_only:
-        _run("pulse", out / "pulse", be, base, sf, po)
-        _run("pulse", out / "pulse_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po)
-        _run("canyon", out / "canyon_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po)
-        _run("canyon", out / "canyon_alpha5", be, base, sf, po)
-        _run("milling", out / "milling", be, base, sf, po)
-        _run("milling_guided", out / "milling_guided", be, base, sf, po)
+        _run("pulse", out / "pulse", be, base, sf, po, ls)
+        _run("pulse", out / "pulse_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po, ls)
+        _run("canyon", out / "canyon_alpha0", be, {**base, "influence.alpha": 0.0}, sf, po, ls)
+        _run("canyon", out / "canyon_alpha5", be, base, sf, po, ls)
+        _run("milling", out / "milling", be, base, sf, po, ls)
+        _run("milling_guided", out / "milling_guided", be, base, sf, po, ls)
         rates: dict[float, list[tuple[bool, Any]]] = {}
         for alpha in (0.0, 5.0):
             passed = []
@@ -117,7 +127,7 @@ def _reproduce(args: argparse.Namespace) -> int:
                                                     {"influence.alpha": alpha, "run.seed": seed})).metrics
                 else:
                     m = _run("canyon", out / f"canyon_a{alpha:g}_s{seed}", be,
-                             {**base, "influence.alpha": alpha, "run.seed": seed}, sf, po)
+                             {**base, "influence.alpha": alpha, "run.seed": seed}, sf, po, ls)
                 passed.append((bool(m["traversed"]), m.get("traverse_time_s")))
             rates[alpha] = passed
         (out / "rates.json").write_text(json.dumps({str(k): v for k, v in rates.items()}))

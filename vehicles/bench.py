@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract import sitl_ports
@@ -45,6 +46,99 @@ def rtf_in_process(model: str, count: int, sim_s: float) -> tuple[float, float]:
     t0, c0 = time.perf_counter(), time.process_time()
     fleet.advance(sim_s, telemetry=False)
     return sim_s / (time.perf_counter() - t0), sim_s / (time.process_time() - c0)
+
+
+class _NullTransport:
+    """Stands in for a socket: counts what would be sent."""
+
+    def __init__(self) -> None:
+        self.sent = 0
+
+    def sendto(self, data, addr=None) -> None:
+        self.sent += 1
+
+
+def breakdown(count: int = 16, sim_s: float = 10.0) -> list[tuple[str, float]]:
+    """CPU seconds per simulated second of each part of a flying F450 fleet's outer period,
+    measured part by part on the same fleet: [(part, CPU s per sim s)]. Telemetry at the default
+    (lean) rates on both links, with a listener on each; setpoints received at 20 Hz each."""
+    from vehicles._kernels import control_step, yaw_command
+    from vehicles.link import MavLink
+
+    fleet = Fleet(FleetConfig(count=count, model="f450"))
+    _airborne(fleet)
+    b, dt, steps = fleet.backend, fleet.dt, int(round(sim_s / fleet.dt))
+    physics_per_step = int(round(dt / b.physics_dt))
+    s = b.state
+    parts: dict[str, float] = {}
+
+    def timed(name: str, fn) -> None:
+        c0 = time.process_time()
+        for _ in range(steps):
+            fn()
+        parts[name] = (time.process_time() - c0) / sim_s
+
+    def jsbsim_runs() -> None:
+        for fdm in b.fdms:
+            for _ in range(physics_per_step):
+                fdm.run()
+
+    def property_writes() -> None:
+        for nodes in b._in:
+            for node in nodes:
+                node.set_double_value(0.0)
+
+    def commander() -> None:
+        for slot, v in enumerate(fleet.vehicles):
+            v.commander.update(fleet.sim_t, s.pos_ned[slot], s.vel_ned[slot], float(s.att_rad[slot, 2]),
+                               float(s.agl_m[slot]), fleet.home_alt_amsl(slot))
+
+    n = fleet.n
+    pos_sp, vel_ff = np.full((n, 3), np.nan), np.zeros((n, 3))
+    yaw_sp, yawrate, z_up, flying = np.zeros(n), np.full(n, np.nan), np.full(n, np.inf), np.ones(n, dtype=bool)
+    out = [np.zeros(n) for _ in range(3)]
+
+    def kernels() -> None:
+        yaw_command(fleet.yaw_cmd, yaw_sp, yawrate, s.att_rad[:, 2], flying, dt)
+        control_step(s.pos_ned, s.vel_ned, pos_sp, vel_ff, z_up, flying, fleet.yaw_cmd, fleet.gains.matrix,
+                     fleet.ctl.vel_int, fleet.ctl.vel_prev, fleet.ctl.vel_dot, dt, fleet.last_vel_sp, *out)
+
+    timed("JSBSim run() (C++: rigid body, motors, our FCS inner loops)", jsbsim_runs)
+    timed("JSBSim property writes (6 per vehicle)", property_writes)
+    timed("JSBSim property reads + state arrays", b._read)
+    timed("commander (modes, failsafes; Python, per vehicle)", commander)
+    timed("outer controller (numba kernels)", kernels)
+    null = _NullTransport()
+    for v in fleet.vehicles:
+        for name in ("api", "gcs"):
+            link = MavLink(name, v.sysid, ("127.0.0.1", 9), v.handle, fleet.counters[v.slot])
+            link.transport, link.partner = null, ("127.0.0.1", 9)
+            setattr(v, name, link)
+    clock = [fleet.sim_t]
+
+    def telemetry() -> None:
+        clock[0] += dt
+        for v in fleet.vehicles:
+            v.send_due(clock[0])
+
+    timed("telemetry: build + pack (pymavlink), lean rates, 2 links", telemetry)
+    enc = mavlink.MAVLink(None, 255, 190)
+    frames = [mavlink.MAVLink_set_position_target_local_ned_message(
+        0, v.sysid, 1, 1, 0b0000_1111_1100_0111, 0, 0, 0, 1.0, 0.5, 0, 0, 0, 0, 0.3, 0).pack(enc)
+        for v in fleet.vehicles]
+    k = [0]
+
+    def setpoints() -> None:        # 20 Hz each, on the 50 Hz outer grid
+        k[0] += 1
+        if int(k[0] * dt * 20.0) != int((k[0] - 1) * dt * 20.0):
+            for v, frame in zip(fleet.vehicles, frames):
+                v.api.datagram_received(frame, ("127.0.0.1", 9))
+
+    timed("setpoints received: parse + check + commander (20 Hz)", setpoints)
+    parts_list = list(parts.items())
+    parts_list.append(("telemetry messages per simulated second", null.sent / sim_s))
+    b.close()
+    return parts_list
 
 
 class _Listener(asyncio.DatagramProtocol):
@@ -158,6 +252,15 @@ def cpu_separate_processes(count: int, wall_s: float, model: str = "f450",
 def main(quick: bool = False) -> int:
     reps = 1 if quick else 3
     sim_s = 4.0 if quick else 10.0
+    print("16 f450 flying, CPU seconds per simulated second, part by part (no sockets):")
+    rows = breakdown(16, sim_s)
+    total = sum(v for name, v in rows if "per simulated second" not in name)
+    for name, value in rows:
+        if "per simulated second" in name:
+            print(f"  {name}: {value:.0f}")
+        else:
+            print(f"  {name:62s} {value:7.4f}  ({value / total:5.1%})")
+    print(f"  {'sum':62s} {total:7.4f}  (one core: {1 / total:.0f}x real time for these parts alone)")
     print("in one process, no network (physics 250 Hz, control 50 Hz):")
     for model, count in (("f450", 1), ("f450", 16), ("point", 1), ("point", 256)):
         runs = [rtf_in_process(model, count, sim_s if model == "f450" else sim_s / 2) for _ in range(reps)]

@@ -284,7 +284,7 @@ class Fleet:
                 continue
             seq, clock_now_s, until_s = grant
             if not ls.attached:
-                ls.attach(self.sim_t, clock_now_s)
+                ls.attach(self.sim_t, clock_now_s, self.dt)
             for v in self.vehicles:
                 for link in v.links():
                     link.drain()

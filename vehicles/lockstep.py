@@ -8,6 +8,7 @@ takes it over, so their times differ by a constant). The ``Fleet`` steps, the cl
 from __future__ import annotations
 
 import asyncio
+import math
 import os
 import time
 
@@ -63,9 +64,11 @@ class LockstepClient(asyncio.DatagramProtocol):
             self._last_hello = now
             self._send(Kind.HELLO, 0, sim_t, dt_s)
 
-    def attach(self, sim_t: float, clock_now_s: float) -> None:
+    def attach(self, sim_t: float, clock_now_s: float, dt_s: float) -> None:
+        """From now on our time is the clock's plus ``offset_s``, with our steps on the clock's
+        multiples of ``dt_s``: every process on the same grid, so one grant serves them all."""
         self.attached = True
-        self.offset_s = sim_t - clock_now_s
+        self.offset_s = sim_t - math.floor(clock_now_s / dt_s + 1e-9) * dt_s
 
     def detach(self) -> None:
         self.attached = False

@@ -1,6 +1,6 @@
 """``swarmgcs chaos``: run the fault suite and print its figures as a table.
 
-    swarmgcs chaos [--faults loss_0,loss_20,...] [--count 16] [--model point|f450]
+    swarmgcs chaos [--faults loss_0,loss_20,...] [--count 16] [--model f450|point]
                    [--speed-factor K] [--fly-s S] [--f450] [--json FILE]
 
 Each fault flies its own fleet on its own ports (offsets below the ephemeral range). ``--f450``
@@ -27,8 +27,10 @@ COLUMNS = ("fault", "model", "n", "K", "flown_s", "unaccounted", "sep_breaches",
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", default=",".join(FAULTS), help="comma-separated: " + ", ".join(FAULTS))
     parser.add_argument("--count", type=int, default=16, help="vehicles per flight (default 16)")
-    parser.add_argument("--model", choices=("point", "f450"), default="point")
-    parser.add_argument("--speed-factor", type=float, default=4.0)
+    parser.add_argument("--model", choices=("point", "f450"), default=Rig.model,
+                        help=f"vehicle model (default {Rig.model}; point: the cheap point-mass stand-in)")
+    parser.add_argument("--speed-factor", type=float, default=Rig.speed_factor,
+                        help=f"simulated time per wall time, vehicles and GCS (default {Rig.speed_factor:g})")
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")

@@ -27,10 +27,10 @@ COLUMNS = ("fault", "model", "n", "K", "flown_s", "unaccounted", "sep_breaches",
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", default=",".join(FAULTS), help="comma-separated: " + ", ".join(FAULTS))
     parser.add_argument("--count", type=int, default=16, help="vehicles per flight (default 16)")
-    parser.add_argument("--model", choices=("point", "f450"), default=Rig.model,
-                        help=f"vehicle model (default {Rig.model}; point: the cheap point-mass stand-in)")
-    parser.add_argument("--speed-factor", type=float, default=Rig.speed_factor,
-                        help=f"simulated time per wall time, vehicles and GCS (default {Rig.speed_factor:g})")
+    parser.add_argument("--model", choices=("point", "f450"), default=Rig().model,
+                        help=f"vehicle model (default {Rig().model}; point: the cheap point-mass stand-in)")
+    parser.add_argument("--speed-factor", type=float, default=Rig().speed_factor,
+                        help=f"simulated time per wall time, vehicles and GCS (default {Rig().speed_factor:g})")
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")

@@ -20,13 +20,16 @@ from pathlib import Path
 from typing import Any
 
 from gcs.frames import GeoPoint
+from gcs.logs import run_log
 from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
 from gcs.types import CouzinParams, Environment, Tuning
+from gcs.web.tls import TlsError, add_tls_arguments, tls_files_from_args
 from px4_contract import DEFAULT_HOME
 
 from .app import make_console
+from .keymap_file import KeymapError, resolve_keymap
 from .port import GcsPort, GcsPortConfig, PortStatus, QuitPolicy, SourceTap, WebOptions
 from .proc_port import ProcessPort
 from .screens.main import ConsoleSettings
@@ -69,6 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--web-port", type=int, default=8765, help="--web: port (0: any free port)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="--web: allow binding beyond loopback; control then needs the printed token")
+    add_tls_arguments(parser)  # --tls, --cert, --key for --web (gcs/web/tls.py)
+    parser.add_argument("--keymap", type=Path, default=None, metavar="FILE",
+                        help="remap keys by binding id (TOML [keys] table; default "
+                             "$XDG_CONFIG_HOME/swarmgcs/keymap.toml if there; docs/console.md)")
 
 
 def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] | None) -> dict[str, Any]:
@@ -97,6 +104,10 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
         raise BadInput(f"--embedded: expected 1..254 vehicles, got {args.embedded}")
     if not args.speed_factor > 0:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
+    try:
+        keymap, _ = resolve_keymap(getattr(args, "keymap", None))
+    except KeymapError as exc:
+        raise BadInput(str(exc)) from None
     if args.web and args.web_host not in ("127.0.0.1", "localhost", "::1") and not args.allow_remote:
         raise BadInput(f"--web-host {args.web_host}: beyond loopback needs --allow-remote (control then needs a token)")
     scenario = None
@@ -135,18 +146,28 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
                         vehicles=vehicles, expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=seed,
                         vehicles_stderr=run_dir / "vehicles.stderr" if embedded else None,
-                        web=WebOptions(args.web_host, args.web_port, args.allow_remote) if args.web else None)
+                        web=_web_options(args))
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
-                               auto_quit_s=args.headless,
+                               auto_quit_s=args.headless, keymap=tuple(keymap.items()),
                                title=f"swarmgcs console · {where} · operator {op_cfg['kind']}")
     return cfg, settings, run_dir
+
+
+def _web_options(args: argparse.Namespace) -> WebOptions | None:
+    if not args.web:
+        if args.tls or args.tls_cert is not None:
+            raise BadInput("--tls/--cert/--key serve the 3-D view: add --web")
+        return None
+    files = tls_files_from_args(args)  # made (or checked) here; the loop's process serves with it
+    return WebOptions(args.web_host, args.web_port, args.allow_remote, tls_cert=files.cert if files else None,
+                      tls_key=files.key if files else None)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
         cfg, settings, run_dir = build(args)
-    except BadInput as exc:
+    except (BadInput, TlsError) as exc:
         print(f"swarmgcs console: {exc}", file=sys.stderr)
         return 2
     if args.loop_in == "process":
@@ -155,15 +176,18 @@ def run(args: argparse.Namespace) -> int:
         port: GcsPort | ProcessPort = ProcessPort(cfg)
     else:
         port = GcsPort(cfg)
-    port.start()
-    app = make_console(port, settings, oplog_path=run_dir / "operator.jsonl")
-    try:
-        if args.headless is not None:
-            app.run(headless=True, size=(160, 50))
-        else:
-            app.run()
-    finally:
-        port.close()
+    # run_dir/swarmgcs.log for this process and the loop/vehicles children; the full-screen
+    # console owns the terminal, so log lines reach stderr only when headless
+    with run_log(run_dir, stderr=args.headless is not None):
+        port.start()
+        app = make_console(port, settings, oplog_path=run_dir / "operator.jsonl")
+        try:
+            if args.headless is not None:
+                app.run(headless=True, size=(160, 50))
+            else:
+                app.run()
+        finally:
+            port.close()
     with contextlib.suppress(Exception):
         app.oplog.close()
     snap = port.latest()
@@ -173,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
               f"min_separation_m={snap.min_separation_m:.2f}")
     if port.quit_result is not None:
         print(f"console: on quit: {port.quit_result.describe()}")
-    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, tlogs/)")
+    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, tlogs/, swarmgcs.log)")
     if port.status == PortStatus.FAILED:
         print(f"swarmgcs console: {port.status_detail}", file=sys.stderr)
         return 1

@@ -10,7 +10,7 @@ The surface owns one ``MissionService`` and calls ``handle`` for the mission mes
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -22,8 +22,32 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
                                        PlanChanged)
 
 if TYPE_CHECKING:
+    import numpy as np
+
+    from vehicles.commander import Commander
     from vehicles.link import MavLink
-    from vehicles.surface import VehicleSurface
+    from vehicles.world import World
+
+
+class MissionHost(Protocol):
+    """What the service reads of its vehicle (``VehicleSurface`` is one; the service never
+    imports the surface that owns it, so the two are not an import circle)."""
+
+    world: World
+    slot: int
+    sysid: int
+    commander: Commander
+
+    @property
+    def t(self) -> float: ...
+
+    def pos(self) -> np.ndarray: ...
+
+    def yaw(self) -> float: ...
+
+    def links(self) -> list[MavLink]: ...
+
+    def home_alt_amsl(self) -> float: ...
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -65,7 +89,7 @@ def check_plan(mission_type: MavMissionType, items) -> MavMissionResult:
 
 
 class MissionService:
-    def __init__(self, surface: VehicleSurface) -> None:
+    def __init__(self, surface: MissionHost) -> None:
         self.v = surface
         self.server = MissionServer(check_item, check_plan)
         self._link: MavLink | None = None  # the link of the transfer in progress
@@ -75,7 +99,7 @@ class MissionService:
     # ---------------------------------------------------------------- incoming
     def handle(self, link: MavLink, msg) -> None:
         if msg.target_system not in (0, self.v.sysid) or msg.target_component not in MISSION_COMPONENTS:
-            self.v.fleet.counters[self.v.slot].not_for_us += 1
+            self.v.world.counters[self.v.slot].not_for_us += 1
             return
         mid = msg.get_msgId()
         t = self.v.t
@@ -120,10 +144,10 @@ class MissionService:
         if math.isfinite(lat) and math.isfinite(lon) and (lat, lon) != (0.0, 0.0):
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
                 return MavResult.DENIED
-            center = tuple(v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
+            center = tuple(v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)[:2])
         else:
             center = old.center_ne if old else (float(pos[0]), float(pos[1]))
-        down = float(v.fleet.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
+        down = float(v.world.geodetic_to_ned(v.slot, math.nan, math.nan, alt)[2]) if math.isfinite(alt) else (
             old.down_m if old else float(pos[2]))
         if max(abs(center[0] - pos[0]), abs(center[1] - pos[1]), abs(down - pos[2])) > 1.0e4:
             return MavResult.DENIED
@@ -170,15 +194,15 @@ class MissionService:
         plan = self.server.plans[mtype]
         if mtype == MavMissionType.FENCE:
             def to_ne(lat: float, lon: float) -> tuple[float, float]:
-                ned = v.fleet.geodetic_to_ned(v.slot, lat, lon, 0.0)
+                ned = v.world.geodetic_to_ned(v.slot, lat, lon, 0.0)
                 return float(ned[0]), float(ned[1])
             fence = geofence.build_fence(_vertices(plan), to_ne)
             c.fence = None if fence.empty else fence
             c.geofence_active = False
             c.events.append(f"geofence: {len(fence.polygons)} polygons, {len(fence.circles)} circles")
         elif mtype == MavMissionType.MISSION:
-            legs = legs_from_items(plan, lambda lat, lon, alt: v.fleet.geodetic_to_ned(v.slot, lat, lon, alt),
-                                   v.fleet.home_alt_amsl(v.slot))
+            legs = legs_from_items(plan, lambda lat, lon, alt: v.world.geodetic_to_ned(v.slot, lat, lon, alt),
+                                   v.home_alt_amsl())
             c.mission_legs = legs or None
             if c.mode == c.mode.AUTO_MISSION:
                 if legs:

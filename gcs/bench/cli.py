@@ -8,7 +8,7 @@ import importlib
 # name -> module exposing ``main(quick: bool) -> int``. Add a line to add a benchmark.
 BENCHES: dict[str, str] = {
     "swarm": "gcs.bench.swarm",
-    "vehicles": "gcs.bench.fleet_gcs",  # vehicles.bench, then 16 F450s with the GCS
+    "vehicles": "scenarios.bench_vehicles",  # vehicles.bench, then 16 F450s with the GCS (sitl backend)
     "console": "gcs.bench.console",
     "loop": "gcs.bench.loop",
     "vr": "vr_input.bench",

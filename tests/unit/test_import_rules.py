@@ -119,9 +119,13 @@ def import_graph(rel: str) -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 targets.update(alias.name for alias in node.names)
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                targets.add(node.module)
-                targets.update(f"{node.module}.{alias.name}" for alias in node.names)
-        graph[name] = {t for t in targets if t in modules and t != name}
+                submodules = {f"{node.module}.{alias.name}" for alias in node.names} & modules.keys()
+                targets.update(submodules)
+                if len(submodules) < len(node.names):    # some names are the module's own
+                    targets.add(node.module)
+        # a module's own packages are not its peers: ``from vehicles import geofence`` runs
+        # vehicles/__init__.py first, whatever imports what
+        graph[name] = {t for t in targets if t in modules and t != name and not name.startswith(t + ".")}
     return graph
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "milling.toml"
+SCENARIO = Path(__file__).resolve().parent / "milling.toml"
 
 
 def _fly(speed_factor: float, lockstep: bool, fly_s: float, offset: int) -> dict:

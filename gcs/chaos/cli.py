@@ -20,6 +20,11 @@ from pathlib import Path
 
 from gcs.chaos.runner import FAULTS, FaultOutcome, Rig, run_fault
 
+# the suite flies the design card's vehicle; 16 F450s and the GCS hold 3x on their own clocks on a
+# quiet 2-core box (docs/vehicles.md). The tests (tests/chaos) use Rig()'s point model at 4x.
+DEFAULT_MODEL = "f450"
+DEFAULT_SPEED = {"f450": 3.0, "point": 4.0}
+
 COLUMNS = ("fault", "model", "n", "K", "flown_s", "unaccounted", "sep_breaches", "min_sep_m", "fence_exits",
            "not_safe", "ok", "wall_s")
 
@@ -27,10 +32,12 @@ COLUMNS = ("fault", "model", "n", "K", "flown_s", "unaccounted", "sep_breaches",
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", default=",".join(FAULTS), help="comma-separated: " + ", ".join(FAULTS))
     parser.add_argument("--count", type=int, default=16, help="vehicles per flight (default 16)")
-    parser.add_argument("--model", choices=("point", "f450"), default=Rig().model,
-                        help=f"vehicle model (default {Rig().model}; point: the cheap point-mass stand-in)")
-    parser.add_argument("--speed-factor", type=float, default=Rig().speed_factor,
-                        help=f"simulated time per wall time, vehicles and GCS (default {Rig().speed_factor:g})")
+    parser.add_argument("--model", choices=("point", "f450"), default=DEFAULT_MODEL,
+                        help=f"vehicle model (default {DEFAULT_MODEL}; point: the cheap point-mass stand-in "
+                             "the tests fly)")
+    parser.add_argument("--speed-factor", type=float, default=None,
+                        help="simulated time per wall time, vehicles and GCS, each on its own clock "
+                             f"(default {DEFAULT_SPEED['f450']:g} for f450, {DEFAULT_SPEED['point']:g} for point)")
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")
@@ -53,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         print(f"swarmgcs chaos: --faults: unknown fault {unknown[0]!r} (known: {', '.join(FAULTS)})", file=sys.stderr)
         return 2
+    if args.speed_factor is None:
+        args.speed_factor = DEFAULT_SPEED[args.model]
     if not 2 <= args.count <= 64 or not 0.1 <= args.speed_factor <= 20 or args.fly_s <= 0:
         print("swarmgcs chaos: --count must be 2..64, --speed-factor 0.1..20, --fly-s > 0", file=sys.stderr)
         return 2

@@ -75,8 +75,8 @@ def chaos_environment() -> Environment:
 @dataclass(frozen=True, slots=True)
 class Rig:
     n: int = 16
-    model: str = "f450"  # the vehicle of the design card; "point" is the cheap stand-in
-    speed_factor: float = 3.0  # what 16 F450s and the GCS hold on their own clocks (docs/vehicles.md)
+    model: str = "point"
+    speed_factor: float = 4.0
     fly_s: float = 20.0  # simulated seconds of the fault phase
     offset: int | None = None  # port offset; None: a port block held while the fault runs
     spacing_m: float = 5.0

@@ -26,6 +26,8 @@ def test_guided_canyon_over_mavlink(tmp_path: Path, port_offset: int) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert m["backend"] == "sitl" and m["n_agents"] == 16
     assert m["vehicles_lost"] == 0 and m["landed_all"] and m["disarmed_all"], m
+    # the sitl backend's default: GCS and vehicles on one clock, so no tick is ever late
+    assert m["lockstep"] is True and m["loop_late_ticks_swarm"] == 0, m
     assert m["traversed"] is True, {k: m[k] for k in ("agents_passed_fraction", "centroid_end_ned")}
     assert m["agents_breached_wall"] == 0
     # the vehicles' own ATTITUDE: small roll and pitch for a cruise at 3 m/s

@@ -91,6 +91,12 @@ def test_bad_home_exits_2():
     assert res.returncode == 2 and "--home" in res.stderr
 
 
+def test_bad_lockstep_address_exits_2():
+    res = subprocess.run([*SWARMGCS, "vehicles", "--lockstep", "localhost:notaport"], capture_output=True, text=True,
+                         timeout=30)
+    assert res.returncode == 2 and "--lockstep" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
 def test_port_in_use_exits_2_with_one_line(port_offset):
     import socket
     from px4_contract import sitl_ports
@@ -159,3 +165,22 @@ def test_signing_key_file_reaches_the_vehicles(tmp_path, port_offset):
             await proc.wait()
             signed.transport.close()
     asyncio.run(body())
+
+
+def test_lockstep_address_reaches_every_worker_config():
+    import argparse
+    import json
+
+    from px4_contract import DEFAULT_HOME
+    from vehicles import launcher, worker
+
+    parser = argparse.ArgumentParser()
+    launcher.add_arguments(parser)
+    args = parser.parse_args(["--count", "3", "--processes", "2", "--lockstep", "127.0.0.1:4999"])
+    args.lockstep_addr = ["127.0.0.1", 4999]   # what run() sets after checking --lockstep
+    configs = launcher.worker_configs(args, DEFAULT_HOME, {})
+    assert len(configs) == 2
+    for cfg in configs:
+        assert worker.config_from_json(json.dumps(cfg)).lockstep == ("127.0.0.1", 4999)
+    args = parser.parse_args(["--count", "1"])
+    assert worker.config_from_json(json.dumps(launcher.worker_configs(args, DEFAULT_HOME, {})[0])).lockstep is None

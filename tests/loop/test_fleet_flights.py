@@ -1,8 +1,9 @@
 """Integration: the GCS loop against our simulated vehicles over loopback UDP.
 
-Point-mass vehicles throughout (the JSBSim F450 costs ~10x the CPU per vehicle; 16 of them do not
-run faster than real time on a shared 2-core box), sped up with one speed factor shared by the
-vehicles and the GCS clock. Every wait is bounded and on a condition. Only the milling flight
+Point-mass vehicles throughout (the JSBSim F450 costs ~10x the CPU per vehicle: on their own
+clocks 16 of them and the GCS do not hold 4x on a loaded 2-core box; lockstep, tests/loop/
+test_lockstep.py, is what runs F450s fast), sped up with one speed factor shared by the vehicles
+and the GCS clock. Every wait is bounded and on a condition. Only the milling flight
 binds PX4's own ports (offset 0); the others use offsets of their own.
 """
 

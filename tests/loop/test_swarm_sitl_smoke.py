@@ -19,8 +19,8 @@ REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl
 
 @pytest.mark.parametrize(("model", "speed_factor"), [("point", K), ("f450", 1.0)])
 async def test_two_vehicles_fly_the_loop(model: str, speed_factor: float, port_offset: int) -> None:
-    """Point-mass sped up, and the JSBSim F450 at real time (it is the model the issue names; 16
-    of them do not run faster than real time on two cores, so the big flights use point-mass)."""
+    """Point-mass sped up, and the JSBSim F450 at real time on their own clocks (it is the model
+    the issue names; sped up, F450s fly in lockstep: tests/loop/test_lockstep.py, sitl backend)."""
     offset = port_offset
     vcfg = FleetConfig(count=2, model=model, speed_factor=speed_factor, port_offset=offset, bind_host="127.0.0.1")
     gcfg = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=offset), reference=REF, speed_factor=speed_factor)

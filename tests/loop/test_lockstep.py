@@ -11,6 +11,7 @@ import os
 import socket
 
 import numpy as np
+import pytest
 
 from gcs.frames import GeoPoint
 from gcs.link import LinkConfig
@@ -101,14 +102,15 @@ async def test_clock_never_runs_faster_than_its_speed_factor() -> None:
         assert loop.time() - wall0 >= 0.09  # 1 s at 10x is at least 0.1 s of wall time (grain 0.01)
 
 
-async def test_swarm_in_lockstep_exact_rates_no_late_tick() -> None:
-    """Two point-mass vehicles and the GCS on one clock, asked for 50x: every tick on time (the
-    loop at 1/tau), the offboard stream reaches each vehicle at 20 Hz of *its* simulated time,
-    and the two clocks agree to one physics step."""
+@pytest.mark.parametrize(("model", "offset"), [("point", OFFSET), ("f450", OFFSET + 20)])
+async def test_swarm_in_lockstep_exact_rates_no_late_tick(model: str, offset: int) -> None:
+    """Two vehicles and the GCS on one clock, asked for 50x: every tick on time (the loop at
+    1/tau), the offboard stream reaches each vehicle at 20 Hz of *its* simulated time, and the
+    two clocks agree to one physics step. The JSBSim F450 as well as the point mass."""
     async with LockstepClock(50.0) as clock:
-        vcfg = FleetConfig(count=2, model="point", speed_factor=50.0, port_offset=OFFSET, bind_host="127.0.0.1",
+        vcfg = FleetConfig(count=2, model=model, speed_factor=50.0, port_offset=offset, bind_host="127.0.0.1",
                            lockstep=clock.address)
-        gcfg = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=OFFSET), reference=REF)
+        gcfg = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=offset), reference=REF)
         env = Environment(ground=True, ceiling_d_m=-40.0, min_separation_m=1.0)
         async with VehicleFleet(vcfg) as vehicles, Gcs.open(gcfg, params=CouzinParams(), environment=env,
                                                             tuning=Tuning(0.0, 1.0, 0.5), clock=clock) as gcs:

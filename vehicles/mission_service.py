@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Protocol
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract.mavlink_enums import MavCmd, MavMissionResult, MavMissionType, MavResult
-from vehicles import geofence
+import vehicles.geofence as geofence
 from vehicles.mission_exec import GLOBAL_FRAMES, check_global, check_mission_item, legs_from_items, make_orbit
 from vehicles.mission_exec import ORBIT_DEFAULT_SPEED_M_S, ORBIT_RADIUS_MIN_M, MissionRun
 from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCount, OutItem, OutRequest, OutText,
@@ -48,6 +48,7 @@ class MissionHost(Protocol):
     def links(self) -> list[MavLink]: ...
 
     def home_alt_amsl(self) -> float: ...
+
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({

@@ -10,6 +10,7 @@ binds PX4's own ports (offset 0); the others use offsets of their own.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from loop_helpers import ENV, MILLING, REF, TUNING, Worker, gcs_config
 
 from gcs.frames import GeoPoint, LocalFrameAlignment, geodetic_to_ned
 from gcs.link import CommandOutcome, EventKind, LossyEndpointFactory
-from gcs.loop import Gcs
+from gcs.loop import Gcs, PreflightPolicy
 from px4_contract import FlightMode, OffboardLossAction
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig, grid_origins
@@ -138,12 +139,16 @@ async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(po
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)
-        async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
+        # the pre-flight check sets the failsafe parameters the policy requires before take-off:
+        # ask it for LAND on offboard loss (its default is hold)
+        policy = PreflightPolicy(values={**PreflightPolicy().values, "COM_OBL_RC_ACT": float(OffboardLossAction.LAND),
+                                         "COM_OF_LOSS_T": 1.0})
+        config = dataclasses.replace(gcs_config(offset, k), preflight=policy)
+        async with Gcs.open(config, params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(2, timeout_s=10.0)
-            for name, value in (("COM_OBL_RC_ACT", int(OffboardLossAction.LAND)), ("COM_OF_LOSS_T", 1.0)):
-                result = await gcs.set_param_all(name, value)
-                assert result.ok, result.describe()
             await _bring_up(gcs, 2)
+            for s in (1, 2):
+                assert vehicles.vehicle(s).params["COM_OBL_RC_ACT"] == int(OffboardLossAction.LAND)
             await gcs.clock.sleep(2.0)
             assert all(vehicles.vehicle(s).commander.mode == FlightMode.OFFBOARD for s in (1, 2))
         t_stop = vehicles.sim_t

@@ -10,7 +10,7 @@ The surface owns one ``MissionService`` and calls ``handle`` for the mission mes
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -22,33 +22,9 @@ from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCo
                                        PlanChanged)
 
 if TYPE_CHECKING:
-    import numpy as np
-
-    from vehicles.commander import Commander
     from vehicles.link import MavLink
+    from vehicles.commander import Commander
     from vehicles.world import World
-
-
-class MissionHost(Protocol):
-    """What the service reads of its vehicle (``VehicleSurface`` is one; the service never
-    imports the surface that owns it, so the two are not an import circle)."""
-
-    world: World
-    slot: int
-    sysid: int
-    commander: Commander
-
-    @property
-    def t(self) -> float: ...
-
-    def pos(self) -> np.ndarray: ...
-
-    def yaw(self) -> float: ...
-
-    def links(self) -> list[MavLink]: ...
-
-    def home_alt_amsl(self) -> float: ...
-
 
 M = mavlink
 MISSION_MSG_IDS = frozenset({
@@ -87,6 +63,23 @@ def check_plan(mission_type: MavMissionType, items) -> MavMissionResult:
     if mission_type == MavMissionType.FENCE:
         return geofence.check_plan(_vertices(items))
     return MavMissionResult.ACCEPTED
+
+
+class MissionHost(Protocol):
+    """What the service needs of the vehicle it serves (``vehicles.surface.VehicleSurface``
+    provides it; a Protocol, so the surface and this module do not import each other)."""
+
+    slot: int
+    sysid: int
+    commander: Commander
+    world: World  # the simulation's state, counters and geodetic helpers
+
+    @property
+    def t(self) -> float: ...
+    def pos(self) -> Any: ...
+    def yaw(self) -> float: ...
+    def links(self) -> list[MavLink]: ...
+    def home_alt_amsl(self) -> float: ...
 
 
 class MissionService:

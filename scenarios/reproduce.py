@@ -49,7 +49,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", help=f"comma-separated experiments to run, of {', '.join(EXPERIMENTS)} (default: all; "
                                        "sitl: all but tradeoff)")
     parser.add_argument("--workers", type=int, default=2, help="kinematic: worker processes for the multi-seed runs and the sweep")
-    parser.add_argument("--speed-factor", type=float, default=1.0, help="sitl backend: simulated time speed-up")
+    parser.add_argument("--speed-factor", type=float, default=None,
+                        help="sitl backend: simulated time runs up to this many times faster than real time "
+                             "(default 10 in lockstep, 1 without)")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
+                        help="sitl backend: the GCS and the vehicles on one clock (exact rates, as fast as the "
+                             "CPUs allow up to --speed-factor; default on)")
     parser.add_argument("--port-offset", type=int, default=0, help="sitl backend: add this to every port (beside other SITL runs)")
     parser.add_argument("--model", choices=("f450", "point"), help="sitl backend: the vehicle model (default: the scenarios')")
     parser.add_argument("--claims-only", action="store_true",
@@ -59,14 +64,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(name: str, out: Path, backend: str, overrides: dict[str, Any], speed_factor: float,
-         port_offset: int = 0) -> dict[str, Any]:
+         port_offset: int = 0, lockstep: bool = True) -> dict[str, Any]:
     from scenarios.cli_run import execute
 
     options = None
-    if backend == "sitl" and port_offset:
+    if backend == "sitl":
         from gcs.loop.sitl_backend import SitlOptions
 
-        options = SitlOptions(port_offset=port_offset)
+        options = SitlOptions(port_offset=port_offset, lockstep=lockstep)
     return execute(SCENARIOS / f"{name}.toml", backend=backend, out_dir=out, overrides=overrides,
                    speed_factor=speed_factor, quiet=True, sitl_options=options)
 
@@ -95,6 +100,14 @@ def run(args: argparse.Namespace) -> int:
         return 1
 
 
+def _speed_factor(args: argparse.Namespace) -> float:
+    if args.backend != "sitl":
+        return 1.0
+    from scenarios.cli_run import sitl_speed_factor
+
+    return sitl_speed_factor(args.speed_factor, args.lockstep)
+
+
 class _Runner:
     """Runs scenario files on the chosen backend: one run into a directory, or many seeds."""
 
@@ -102,11 +115,13 @@ class _Runner:
         self.args = args
         self.backend = args.backend
         self.base: dict[str, Any] = {"vehicles.model": args.model} if args.model else {}
+        self.speed_factor = _speed_factor(args)
 
     def one(self, name: str, out_dir: Path, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
         a = self.args
         print(f"reproduce: {name} {overrides or ''} -> {out_dir}", flush=True)
-        return _run(name, out_dir, self.backend, {**self.base, **(overrides or {})}, a.speed_factor, a.port_offset)
+        return _run(name, out_dir, self.backend, {**self.base, **(overrides or {})}, self.speed_factor, a.port_offset,
+                    a.lockstep)
 
     def seeds(self, name: str, overrides: dict[str, Any], seeds: list[int], out: Path, tag: str) -> list[dict[str, Any]]:
         """Metrics of ``name`` over ``seeds``: the first seed as a full run directory (figures),
@@ -211,10 +226,11 @@ def _meta(args: argparse.Namespace, seeds: list[int], old: dict[str, Any] | None
     if args.model:
         parts.append(f"--model {args.model}")
     if args.backend != "kinematic":
-        parts.append(f"--speed-factor {args.speed_factor:g}")
+        parts.append(f"--speed-factor {_speed_factor(args):g}" + ("" if args.lockstep else " --no-lockstep"))
     if args.seeds:
         parts.append(f"--seeds {args.seeds}")
-    return {"backend": args.backend, "model": args.model, "speed_factor": args.speed_factor if args.backend != "kinematic" else None,
+    return {"backend": args.backend, "model": args.model, "speed_factor": _speed_factor(args) if args.backend != "kinematic" else None,
+            "lockstep": bool(args.lockstep) if args.backend != "kinematic" else None,
             "seeds": seeds, "experiments": ran, "command": " ".join(parts),
             "generated_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": _load_average(),
             "commit": _commit()}

@@ -8,7 +8,7 @@ import importlib
 # name -> module exposing ``main(quick: bool) -> int``. Add a line to add a benchmark.
 BENCHES: dict[str, str] = {
     "swarm": "scenarios.bench",  # gcs.bench.swarm, then the runner at N = 10 000
-    "vehicles": "vehicles.bench",
+    "vehicles": "scenarios.bench_vehicles",  # vehicles.bench, then 16 F450s with the GCS (sitl backend)
     "console": "gcs.bench.console",
     "loop": "gcs.bench.loop",
     "vr": "vr_input.bench",

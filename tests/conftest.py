@@ -1,7 +1,7 @@
 """Shared by every test directory: run ``async def`` tests, each in a fresh event loop, and give
 tests that bind UDP ports a port offset of their own.
 
-The project has no pytest-asyncio; the hook below is all the async tests need (tests/link,
+Hypothesis runs derandomized (profile ``suite``, below). The project has no pytest-asyncio; the hook below is all the async tests need (tests/link,
 tests/loop, tests/console, tests/chaos, tests/hostile, tests/web).
 
 Ports: a test that binds MAVLink ports takes the ``port_offset`` fixture, an offset held under an
@@ -14,11 +14,19 @@ from __future__ import annotations
 import asyncio
 import fcntl
 import inspect
+import os
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 from px4_contract.port_blocks import acquire_port_block
+
+# The property tests draw the same examples in every run (a suite that fails at random blocks
+# good work); HYPOTHESIS_PROFILE=explore draws new ones each run, to look for counterexamples.
+settings.register_profile("suite", derandomize=True, deadline=None)
+settings.register_profile("explore", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 
 SITL_PORTS_LOCK = "/tmp/swarmgcs-sitl-ports.lock"
 

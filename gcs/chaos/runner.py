@@ -60,6 +60,10 @@ REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl
 PARAMS = CouzinParams(r_r=1.0, dr_o=1.0, dr_a=14.0, speed_m_s=3.0)
 TUNING = Tuning(0.0, 1.0, 0.5)
 ALT_M = 8.0
+# PX4 disarms a vehicle armed but not taken off within COM_DISARM_PRFLT (10 s, simulated): 16
+# arms and 16 take-off commands at 4x on a loaded box can take longer than that, and a take-off
+# then comes back DENIED. No fault here is about that timer: give the bring-up the most PX4 allows.
+VEHICLE_PARAMS = {"COM_DISARM_PRFLT": 20.0}  # PX4's largest value
 SAFE_MODES = {int(FlightMode.AUTO_LOITER), int(FlightMode.AUTO_LAND), int(FlightMode.AUTO_RTL)}
 
 
@@ -240,7 +244,7 @@ def _workers(rig: Rig, offset: int, count: int | None = None) -> list[ChildProce
     home = (REF.lat_deg, REF.lon_deg, REF.alt_m)
     groups = [list(range(max(1, (n - 1) // 2))), list(range(max(1, (n - 1) // 2), n - 1)), [n - 1]]
     return [vehicle_worker(rig.n, g, offset=offset, speed_factor=rig.speed_factor, model=rig.model, home=home,
-                           spacing_m=rig.spacing_m) for g in groups if g]
+                           spacing_m=rig.spacing_m, params=VEHICLE_PARAMS) for g in groups if g]
 
 
 async def bring_up(gcs: Gcs, sysids: list[int] | None, n: int) -> list[int]:

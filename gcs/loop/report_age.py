@@ -3,8 +3,10 @@
 The Fleet table carries the latest position but not when it arrived (``last_heard_s`` is any
 packet's time: HEARTBEATs and ATTITUDEs keep it fresh while positions are lost). A report is
 new when the vehicle's position differs from what the previous tick saw; it arrived somewhere
-between the two ticks, so it is dated at their midpoint (error at most half a tick). Arrays
-indexed by sysid: no per-vehicle Python work per tick.
+between the two ticks, so it is dated half a tick before this one (error at most half a tick).
+After a late tick (a starved process) it is still dated half a *nominal* tick back, not half the
+gap: the newest of the datagrams that queued meanwhile was sent just before they were read.
+Arrays indexed by sysid: no per-vehicle Python work per tick.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ _SYSIDS = 256
 
 
 class ReportAges:
-    def __init__(self) -> None:
+    def __init__(self, period_s: float = 0.05) -> None:
+        self.period_s = period_s
         self._pos = np.full((_SYSIDS, 3), np.nan)
         self._t = np.full(_SYSIDS, np.nan)
         self._last_tick_t: float | None = None
@@ -31,7 +34,8 @@ class ReportAges:
         seen = self._pos[idx]
         new = ~(p == seen).all(axis=1)  # NaN never equals: a first or unknown position is "new"
         first = ~np.isfinite(seen).all(axis=1)  # nothing known before: the report is dated now
-        self._t[idx[new]] = np.where(first[new], t_s, 0.5 * (prev_t + t_s))
+        arrived = t_s - 0.5 * min(t_s - prev_t, self.period_s)
+        self._t[idx[new]] = np.where(first[new], t_s, arrived)
         self._pos[idx] = p
         self._last_tick_t = t_s
         age = t_s - self._t[idx]

@@ -82,7 +82,7 @@ class SwarmLoop:
         self._swarm_set: set[int] = set()
         self._members_prev: set[int] = set()
         self._heading: dict[int, np.ndarray] = {}
-        self._report_ages = ReportAges()  # dead reckoning under loss (gcs/loop/report_age.py)
+        self._report_ages = ReportAges(1.0 / self.rate_hz)  # dead reckoning under loss (report_age.py)
         self._yaw: dict[int, float] = {}
         self._tick = 0
         self._running = False

@@ -71,8 +71,7 @@ async def test_duplicates_and_reordering_compose() -> None:
         ep.sendto(k.to_bytes(2, "big"), addr)
         if k % 20 == 19:
             await asyncio.sleep(0)  # let the receiver drain
-    await sink.wait_for(200)
-    await asyncio.sleep(0.1)  # the last held datagram is released after max_hold_s (50 ms)
+    # (the last held datagram is released after max_hold_s, 50 ms: a bounded wait for it)
     await sink.wait_for(200 + dup.duplicated)
     order = [int.from_bytes(b, "big") for b in sink.got]
     assert set(order) == set(range(200))

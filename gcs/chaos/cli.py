@@ -1,9 +1,10 @@
 """``swarmgcs chaos``: run the fault suite and print its figures as a table.
 
     swarmgcs chaos [--faults loss_0,loss_20,...] [--count 16] [--model point|f450]
-                   [--speed-factor K] [--fly-s S] [--f450] [--json FILE]
+                   [--speed-factor K] [--fly-s S] [--seeds 11,12,...] [--f450] [--json FILE]
 
-Each fault flies its own fleet on its own ports (offsets below the ephemeral range). ``--f450``
+Each fault flies its own fleet on its own ports (a port block held while it flies; see
+``px4_contract.port_blocks``), once per seed of the wire faults' random draws. ``--f450``
 adds one baseline flight of JSBSim F450s at speed factor 1. Exit status 0 when every fault met
 its criterion, 1 otherwise, 2 on bad arguments.
 """
@@ -30,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", choices=("point", "f450"), default="point")
     parser.add_argument("--speed-factor", type=float, default=4.0)
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
+    parser.add_argument("--seeds", default="11", help="comma-separated seeds of the wire faults' draws: each "
+                        "fault flies once per seed (default 11)")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")
 
@@ -54,15 +57,22 @@ def run(args: argparse.Namespace) -> int:
     if not 2 <= args.count <= 64 or not 0.1 <= args.speed_factor <= 20 or args.fly_s <= 0:
         print("swarmgcs chaos: --count must be 2..64, --speed-factor 0.1..20, --fly-s > 0", file=sys.stderr)
         return 2
-    rig = Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s)
-    plan = [(name, rig) for name in names]
+    try:
+        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
+    except ValueError:
+        seeds = []
+    if not seeds or any(x < 0 for x in seeds):
+        print(f"swarmgcs chaos: --seeds: expected comma-separated integers >= 0, got {args.seeds!r}", file=sys.stderr)
+        return 2
+    plan = [(name, Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s, seed=seed))
+            for name in names for seed in seeds]
     if args.f450:
         plan.append(("loss_0", Rig(n=args.count, model="f450", speed_factor=1.0, fly_s=args.fly_s)))
     outcomes: list[FaultOutcome] = []
     for name, r in plan:
         o = asyncio.run(run_fault(name, r))
         outcomes.append(o)
-        print(f"{name} ({r.model} x{r.n}, K={r.speed_factor}): {'ok' if o.ok else 'FAILED'} in {o.wall_s:.0f} s"
+        print(f"{name} ({r.model} x{r.n}, K={r.speed_factor}, seed {r.seed}): {'ok' if o.ok else 'FAILED'} in {o.wall_s:.0f} s"
               + (f" ({o.error})" if o.error else ""), file=sys.stderr, flush=True)
     print(table(outcomes))
     if args.json is not None:

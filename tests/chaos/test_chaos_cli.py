@@ -16,6 +16,7 @@ from gcs.chaos.runner import FaultOutcome
     (["--count", "1"], "--count"),
     (["--speed-factor", "0"], "--speed-factor"),
     (["--fly-s", "-3"], "--fly-s"),
+    (["--seeds", "1,x"], "--seeds: expected comma-separated integers"),
 ])
 def test_bad_arguments_exit_2_in_one_line(args: list[str], needle: str) -> None:
     r = subprocess.run([sys.executable, "-m", "gcs.cli", "chaos", *args], capture_output=True, text=True,

@@ -17,7 +17,8 @@ import pytest
 from loop_helpers import ENV, MILLING, REF, TUNING, Worker, gcs_config
 
 from gcs.frames import GeoPoint, LocalFrameAlignment, geodetic_to_ned
-from gcs.link import CommandOutcome, EventKind, LossyEndpointFactory
+from gcs.chaos.wire import SeededLossEndpointFactory
+from gcs.link import CommandOutcome, EventKind
 from gcs.loop import Gcs
 from px4_contract import FlightMode, OffboardLossAction
 from vehicles.fleet import Fleet as VehicleFleet
@@ -73,7 +74,8 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
     # the fault is in flight: bring-up (arm, take off, OFFBOARD) on a clean link, then 20 % loss
     # each way while the swarm flies, then a clean link again for the landing. (Bring-up under
     # loss is a different claim: one vehicle in 8 timed out its take-off ACK after 6 tries once.)
-    lossy = LossyEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
+    # (seeded per vehicle and direction: the same datagrams lost in every run, however they interleave)
+    lossy = SeededLossEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
     worker = Worker(n, list(range(n)), offset=offset, speed_factor=k)
     await worker.start()
     try:

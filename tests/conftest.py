@@ -4,6 +4,10 @@ tests that bind UDP ports a port offset of their own.
 Hypothesis runs derandomized (profile ``suite``, below). The project has no pytest-asyncio; the hook below is all the async tests need (tests/link,
 tests/loop, tests/console, tests/chaos, tests/hostile, tests/web).
 
+Wall-clock bounds: a wait for a process or a fleet to come up (``wait_ready``, a worker's
+"ready" line) guards "it comes up at all", so it is wide (60-120 s: a loaded 2-core box
+imports numpy/numba/JSBSim slowly); flight behaviour is asserted on simulated time.
+
 Ports: a test that binds MAVLink ports takes the ``port_offset`` fixture, an offset held under an
 exclusive lock for the test's lifetime (``px4_contract.port_blocks``), so no two tests on this
 machine, in this pytest process or in any other, fly on the same ports. Tests that must bind

@@ -24,7 +24,7 @@ async def test_tlog_and_tick_log_readable_after_kill_9(tmp_path: Path, port_offs
     cfg = FleetConfig(count=2, model="point", speed_factor=K, port_offset=offset, bind_host="127.0.0.1",
                       home=Home(REF.lat_deg, REF.lon_deg, REF.alt_m))
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         child = gcs_child({"n": 2, "model": "point", "speed_factor": K, "offset": offset, "fly_s": 4.0,
                            "out_dir": str(tmp_path)})
         try:

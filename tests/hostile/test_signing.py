@@ -113,7 +113,8 @@ def _attacks(rogue: Rogue, port: int) -> int:
     return len(msgs)
 
 
-async def _until(cond, timeout_s: float = 5.0) -> None:
+async def _until(cond, timeout_s: float = 30.0) -> None:
+    # wall seconds: "it happens at all" (a few datagrams or a mode change); wide for a loaded box
     async with asyncio.timeout(timeout_s):
         while not cond():
             await asyncio.sleep(0.01)  # bounded poll of an in-process counter
@@ -123,8 +124,11 @@ async def _signed_flight(tmp_path: Path, offset: int):
     key_file = tmp_path / "swarm.key"
     assert _keys("new", str(key_file)).returncode == 0
     key = key_file.read_bytes()
+    # COM_OF_LOSS_T 5 s (simulated): these flights are about signing; at 4x PX4's 1 s is 0.25 s of
+    # wall time, which a loaded box's scheduler can take from this process (vehicles and GCS alike),
+    # and the vehicles would leave OFFBOARD. Offboard loss itself: tests/vehicles, tests/loop.
     cfg = FleetConfig(count=2, model="point", speed_factor=K, port_offset=offset, bind_host="127.0.0.1",
-                      signing_key=key)
+                      signing_key=key, param_overrides={"COM_OF_LOSS_T": 5.0})
     capture = Capture()
     link = LinkConfig(host="127.0.0.1", port_offset=offset, signing=SigningConfig.from_key_file(key_file))
     gcs = Gcs.open(GcsConfig(link=link, reference=REF, speed_factor=K), params=PARAMS,
@@ -143,7 +147,7 @@ async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted
     _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     port = sitl_ports(0, offset=offset).api_local
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await _up(gcs)
             v1 = vehicles.vehicle(1).commander
@@ -194,7 +198,7 @@ async def test_rogue_unsigned_forged_and_replayed_frames_are_ignored_and_counted
 async def test_a_vehicle_frame_replayed_from_another_address_is_rejected(tmp_path: Path, port_offset: int) -> None:
     _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await gcs.wait_for_vehicles(2, timeout_s=15.0)
             await gcs.clock.sleep(1.0)
@@ -216,7 +220,7 @@ async def test_a_vehicle_frame_replayed_from_another_address_is_rejected(tmp_pat
 async def test_a_gcs_link_frame_replayed_from_another_address_is_rejected(tmp_path: Path, port_offset: int) -> None:
     _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await gcs.wait_for_vehicles(2, timeout_s=15.0)
             await gcs.clock.sleep(1.0)
@@ -234,7 +238,7 @@ async def test_a_gcs_link_frame_replayed_from_another_address_is_rejected(tmp_pa
 async def test_rogue_frames_and_signing_state_are_visible_per_vehicle(tmp_path: Path, port_offset: int) -> None:
     _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await gcs.wait_for_vehicles(2, timeout_s=15.0)
             rogue = await _rogue(None)
@@ -250,7 +254,7 @@ async def test_rogue_frames_and_signing_state_are_visible_per_vehicle(tmp_path: 
 async def test_a_forged_frame_with_a_future_timestamp_does_not_blind_the_gcs(tmp_path: Path, port_offset: int) -> None:
     _key, offset, cfg, _capture, gcs = await _signed_flight(tmp_path, port_offset)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await gcs.wait_for_vehicles(2, timeout_s=15.0)
             forger = await _rogue(os.urandom(32), sysid=2, compid=1)
@@ -271,7 +275,7 @@ async def test_a_command_replayed_to_the_vehicles_other_link_is_rejected(tmp_pat
     _key, offset, cfg, capture, gcs = await _signed_flight(tmp_path, port_offset)
     ports = sitl_ports(0, offset=offset)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with gcs:
             await _up(gcs)
             v1 = vehicles.vehicle(1).commander

@@ -34,7 +34,7 @@ class Worker:
                        "unique_ports": False, "port_offset": offset, "signing_key_file": None, "params": {}}
         self.proc: asyncio.subprocess.Process | None = None
 
-    async def start(self, timeout_s: float = 30.0) -> None:
+    async def start(self, timeout_s: float = 120.0) -> None:  # "it comes up at all": wide for a loaded box
         self.proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "vehicles.worker", json.dumps(self.config),
             stdin=asyncio.subprocess.PIPE, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL)

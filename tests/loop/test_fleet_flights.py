@@ -138,7 +138,7 @@ async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(po
     offset, k = port_offset, 4.0
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(2, timeout_s=10.0)
             for name, value in (("COM_OBL_RC_ACT", int(OffboardLossAction.LAND)), ("COM_OF_LOSS_T", 1.0)):
@@ -163,7 +163,7 @@ async def test_alignment_of_vehicles_spawned_metres_apart(port_offset: int) -> N
     cfg = FleetConfig(count=4, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1",
                       spacing_m=7.0)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(4, timeout_s=10.0)
             for s in range(1, 5):
@@ -198,7 +198,7 @@ async def test_duplicate_sysid_is_shown_and_never_commanded(port_offset: int) ->
     a = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     b = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset + 1, bind_host="127.0.0.1")
     async with VehicleFleet(a) as va, VehicleFleet(b) as vb:
-        await asyncio.gather(va.wait_ready(timeout_s=10.0), vb.wait_ready(timeout_s=10.0))
+        await asyncio.gather(va.wait_ready(timeout_s=60.0), vb.wait_ready(timeout_s=60.0))
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.link.wait_for_vehicles(sysids=[1], timeout_s=10.0)
             assert await gcs.link.wait_for_state(1, lambda r: r.duplicate, 5.0)

@@ -23,7 +23,7 @@ async def test_signed_link_commands_a_signed_vehicle_and_unsigned_is_refused(tmp
     cfg = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1",
                       signing_key=KEY)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         signed = gcs_config(offset, k, signing=SigningConfig.from_key_file(key_file))
         async with Gcs.open(signed, params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(1, timeout_s=10.0)
@@ -55,7 +55,7 @@ async def test_hold_rtl_and_kill_need_what_they_need(port_offset: int) -> None:
     offset, k = port_offset, 4.0
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(2, timeout_s=10.0)
             for step in (gcs.arm_all, lambda: gcs.takeoff_all(4.0), gcs.start_swarm):

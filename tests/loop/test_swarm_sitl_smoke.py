@@ -27,7 +27,7 @@ async def test_two_vehicles_fly_the_loop(model: str, speed_factor: float, port_o
     env = Environment(ground=True, ceiling_d_m=-40.0, min_separation_m=1.0)
     async with VehicleFleet(vcfg) as vehicles, Gcs.open(gcfg, params=CouzinParams(), environment=env,
                                                         tuning=Tuning(0.0, 1.0, 0.5)) as gcs:
-        await vehicles.wait_ready(timeout_s=5.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         assert await gcs.wait_for_vehicles(2, timeout_s=10.0) == [1, 2]
         for s in (1, 2):
             assert await gcs.link.wait_for_state(s, lambda r: np.isfinite(r.pos_local_ned).all(), 5.0)

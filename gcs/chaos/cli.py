@@ -1,7 +1,8 @@
 """``swarmgcs chaos``: run the fault suite and print its figures as a table.
 
     swarmgcs chaos [--faults loss_0,loss_20,...] [--count 16] [--model point|f450]
-                   [--speed-factor K] [--fly-s S] [--seeds 11,12,...] [--f450] [--json FILE]
+                   [--speed-factor K] [--fly-s S] [--seeds 11,12,...] [--no-prediction]
+                   [--f450] [--json FILE]
 
 Each fault flies its own fleet on its own ports (a port block held while it flies; see
 ``px4_contract.port_blocks``), once per seed of the wire faults' random draws. ``--f450``
@@ -33,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fly-s", type=float, default=20.0, help="simulated seconds of each fault phase")
     parser.add_argument("--seeds", default="11", help="comma-separated seeds of the wire faults' draws: each "
                         "fault flies once per seed (default 11)")
+    parser.add_argument("--no-prediction", action="store_true",
+                        help="the safety layer without dead reckoning or loss margin (for comparison, F8)")
     parser.add_argument("--f450", action="store_true", help="add a loss_0 flight of F450s at speed factor 1")
     parser.add_argument("--json", type=Path, default=None, help="also write the outcomes as JSON here")
 
@@ -64,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     if not seeds or any(x < 0 for x in seeds):
         print(f"swarmgcs chaos: --seeds: expected comma-separated integers >= 0, got {args.seeds!r}", file=sys.stderr)
         return 2
-    plan = [(name, Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s, seed=seed))
+    plan = [(name, Rig(n=args.count, model=args.model, speed_factor=args.speed_factor, fly_s=args.fly_s, seed=seed,
+                       prediction=not args.no_prediction))
             for name in names for seed in seeds]
     if args.f450:
         plan.append(("loss_0", Rig(n=args.count, model="f450", speed_factor=1.0, fly_s=args.fly_s)))

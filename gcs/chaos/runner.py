@@ -43,6 +43,7 @@ from gcs.link import EventKind, LinkConfig
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import Gcs, GcsConfig, LoopConfig, LoopSnapshot
+from gcs.safety import SafetyConfig
 from gcs.types import (
     ControllerPair,
     CouzinParams,
@@ -82,6 +83,7 @@ class Rig:
     offset: int | None = None  # port offset; None: a port block held while the fault runs
     spacing_m: float = 5.0
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
+    prediction: bool = True  # False: the safety layer without dead reckoning or loss margin (F8's "before")
 
 
 @dataclass
@@ -229,7 +231,8 @@ def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None 
     link = LinkConfig(host="127.0.0.1", port_offset=offset, command_attempts=attempts,
                       signing=signing,  # type: ignore[arg-type]
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
-    loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None)
+    safety = SafetyConfig() if rig.prediction else SafetyConfig(max_report_age_s=0.0, loss_time_s=0.0)
+    loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None, safety=safety)
     return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
 
 

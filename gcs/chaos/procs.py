@@ -71,10 +71,11 @@ class ChildProcess:
 
 def vehicle_worker(count: int, instances: list[int], *, offset: int, speed_factor: float, model: str,
                    home: tuple[float, float, float], spacing_m: float, params: dict[str, float] | None = None,
-                   signing_key_file: str | None = None) -> ChildProcess:
+                   signing_key_file: str | None = None, lockstep: tuple[str, int] | None = None) -> ChildProcess:
     config = {"count": count, "model": model, "instances": instances, "speed_factor": speed_factor,
               "home": list(home), "spacing_m": spacing_m, "unique_ports": False, "port_offset": offset,
-              "signing_key_file": signing_key_file, "params": params or {}}
+              "signing_key_file": signing_key_file, "params": params or {},
+              "lockstep": list(lockstep) if lockstep is not None else None}
     return ChildProcess([sys.executable, "-m", "vehicles.worker", json.dumps(config)], b"ready")
 
 

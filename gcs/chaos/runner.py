@@ -44,6 +44,7 @@ from gcs.link import EventKind, LinkConfig
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import Gcs, GcsConfig, LoopConfig, LoopSnapshot
+from gcs.loop.lockstep import LockstepClock
 from gcs.safety import SafetyConfig
 from gcs.types import (
     ControllerPair,
@@ -87,6 +88,10 @@ class Rig:
     spacing_m: float = 5.0
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
     prediction: bool = True  # False: the safety layer without dead reckoning or loss margin (F8's "before")
+    # the loss faults fly in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
+    # time, so a starved process slows the flight instead of starving the vehicles' setpoints, and
+    # the figures say what the loss did, not what the box's load did. speed_factor is then a cap.
+    lockstep: bool = True
 
 
 @dataclass
@@ -122,13 +127,13 @@ class Recorder:
     report the vehicles sent: each vehicle's latest report carried to the tick at its reported
     velocity (10 Hz reports: under 0.1 s of dead reckoning), the *true* separation."""
 
-    def __init__(self, env: Environment, ignore: set[int] | None = None, *, tap: PositionTapFactory | None = None,
-                 speed_factor: float = 1.0) -> None:
+    def __init__(self, env: Environment, ignore: set[int] | None = None, *,
+                 tap: PositionTapFactory | None = None) -> None:
         self.env = env
         self.ignore = ignore or set()
         self.breaches = 0
         self.min_sep = math.inf
-        self.tap, self.speed_factor = tap, speed_factor
+        self.tap = tap
         self.true_breaches = 0
         self.true_min_sep = math.inf
         self.outside: set[int] = set()
@@ -156,7 +161,7 @@ class Recorder:
             if m < self.env.min_separation_m:
                 self.breaches += 1
         if self.tap is not None:
-            self._true_separation(f, keep & ok)
+            self._true_separation(f, keep & ok, snap.t_s)
         if self.env.has_geofence:
             lo, hi = self.env.geofence_min_ned, self.env.geofence_max_ned
             out = ((p < lo) | (p > hi)).any(axis=1)
@@ -173,16 +178,15 @@ class Recorder:
                 self.member_s += share * dt
                 self.swarm_s += dt
 
-    def _true_separation(self, f: object, sel: np.ndarray) -> None:
-        now = time.monotonic()
+    def _true_separation(self, f: object, sel: np.ndarray, t_s: float) -> None:
         rows = []
         for k in np.flatnonzero(sel):
             got = self.tap.latest.get(int(f.sysid[k]))  # type: ignore[union-attr, attr-defined]
             if got is None:
                 continue
-            t_wall, local, vel = got
+            t_got, local, vel = got
             offset = f.pos_ned[k] - f.pos_local_ned[k]  # type: ignore[attr-defined]
-            rows.append(np.asarray(local) + np.asarray(vel) * (now - t_wall) * self.speed_factor + offset)
+            rows.append(np.asarray(local) + np.asarray(vel) * max(0.0, t_s - t_got) + offset)
         if len(rows) > 1:
             p = np.array(rows)
             d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
@@ -236,21 +240,26 @@ def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None 
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
     safety = SafetyConfig() if rig.prediction else SafetyConfig(max_report_age_s=0.0, loss_time_s=0.0)
     loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None, safety=safety)
-    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
+    # no pre-flight check: the faults are about flight, and the fence upload the check needs gets no
+    # MISSION_ACK from vehicles.worker processes today ("fence plan of sysid 1: no MISSION_ACK after
+    # 5 retries"), which refused every start_swarm since the mission merge
+    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor, preflight=None)
 
 
 def _open(rig: Rig, offset: int, factory: EndpointFactory = open_udp_endpoint, *, attempts: int = 6,
-          source: object | None = None, out_dir: Path | None = None) -> Gcs:
+          source: object | None = None, out_dir: Path | None = None, clock: LockstepClock | None = None) -> Gcs:
     return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir), params=PARAMS,
-                    environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory)
+                    environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory,
+                    clock=clock)
 
 
-def _workers(rig: Rig, offset: int, count: int | None = None) -> list[ChildProcess]:
+def _workers(rig: Rig, offset: int, count: int | None = None,
+             lockstep: tuple[str, int] | None = None) -> list[ChildProcess]:
     n = rig.n if count is None else count
     home = (REF.lat_deg, REF.lon_deg, REF.alt_m)
     groups = [list(range(max(1, (n - 1) // 2))), list(range(max(1, (n - 1) // 2), n - 1)), [n - 1]]
     return [vehicle_worker(rig.n, g, offset=offset, speed_factor=rig.speed_factor, model=rig.model, home=home,
-                           spacing_m=rig.spacing_m, params=VEHICLE_PARAMS) for g in groups if g]
+                           spacing_m=rig.spacing_m, params=VEHICLE_PARAMS, lockstep=lockstep) for g in groups if g]
 
 
 async def bring_up(gcs: Gcs, sysids: list[int] | None, n: int) -> list[int]:
@@ -294,15 +303,18 @@ def _fill(o: FaultOutcome, rec: Recorder, state: dict[str, list[int]]) -> None:
 # --------------------------------------------------------------------------- wire faults
 async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFactory, attempts: int,
                       stats: Callable[[], dict[str, object]], fault_on: Callable[[bool], None] | None = None,
-                      tap: PositionTapFactory | None = None) -> None:
+                      tap: PositionTapFactory | None = None, clock: LockstepClock | None = None) -> None:
     """Fly ``rig`` through a wire fault. With ``fault_on`` the fault is switched on for the fault
     phase only (bring-up and landing on a clean wire); without it, it is on throughout. ``tap``:
-    a :class:`PositionTapFactory` under the fault, for the true separation."""
-    workers = _workers(rig, offset)
+    a :class:`PositionTapFactory` under the fault, for the true separation; ``clock``: a started
+    lockstep clock the vehicles step on."""
+    workers = _workers(rig, offset, lockstep=clock.address if clock is not None else None)
     await asyncio.gather(*(w.start() for w in workers))
     try:
-        async with _open(rig, offset, factory, attempts=attempts) as gcs:
-            rec = Recorder(chaos_environment(), tap=tap, speed_factor=rig.speed_factor)
+        async with _open(rig, offset, factory, attempts=attempts, clock=clock) as gcs:
+            if tap is not None:
+                tap.now = gcs.clock.now
+            rec = Recorder(chaos_environment(), tap=tap)
             sysids = await bring_up(gcs, None, rig.n)
             gcs.loop.tick_listeners.append(rec)
             since = gcs.link.events_total
@@ -327,6 +339,8 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
                 o.extra["statustext"] = texts[:4]
             o.extra["late_ticks"] = gcs.loop.late_ticks
             o.extra["offboard_timer_late"] = gcs.link.offboard_late
+            if clock is not None:
+                o.extra["lockstep_speed_factor"] = round(clock.achieved_speed_factor(), 2)
             o.extra.update(stats())
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and o.separation_breaches == 0 and o.geofence_exits == 0
@@ -340,13 +354,21 @@ def _loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
     datagram to or from a vehicle has the same fate in every run); bring-up and landing on a
     clean wire, so a command that 10 tries did not get through is not what fails the fault."""
     async def run(o: FaultOutcome, rig: Rig, offset: int) -> None:
-        tap = PositionTapFactory(time.monotonic)
+        tap = PositionTapFactory()
         lossy = SeededLossEndpointFactory(0.0, 0.0, seed=rig.seed, inner=tap)
 
         def fault_on(on: bool) -> None:
             lossy.loss_rx = lossy.loss_tx = p if on else 0.0
-        await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
-                          lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on, tap)
+        clock = LockstepClock(rig.speed_factor) if rig.lockstep else None
+        if clock is not None:
+            await clock.start()
+        try:
+            await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
+                              lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on,
+                              tap, clock)
+        finally:
+            if clock is not None:
+                await clock.close()
     return run
 
 

@@ -245,18 +245,19 @@ class PositionTapFactory(_Factory):
     around this factory drops it: per sysid, the latest (arrival time, local position,
     velocity). The chaos runner measures the pairs' *true* separation from it (what the
     vehicles reported, every report), beside the GCS's own view (what got through).
-    ``now`` gives the arrival time (the GCS's clock)."""
+    ``now`` gives the arrival time on the GCS's clock (set it once the clock exists; nothing is
+    recorded before)."""
 
-    def __init__(self, now, inner: EndpointFactory = open_udp_endpoint) -> None:
+    def __init__(self, now=None, inner: EndpointFactory = open_udp_endpoint) -> None:
         super().__init__(inner)
-        self._now = now
+        self.now = now
         self.latest: dict[int, tuple[float, tuple[float, float, float], tuple[float, float, float]]] = {}
 
     def rx(self, data: bytes, addr: Address, deliver) -> None:
-        for frame in split_frames(data):
+        for frame in split_frames(data) if self.now is not None else ():
             hdr = frame_header(frame)
             if hdr is not None and hdr[3] == _MSGID_LOCAL_POSITION_NED and frame[0] == 0xFD:
                 payload = frame[10:10 + frame[1]] + bytes(28)  # MAVLink 2 trims trailing zeros
                 _t_ms, x, y, z, vx, vy, vz = struct.unpack_from("<I6f", payload, 0)
-                self.latest[hdr[1]] = (self._now(), (x, y, z), (vx, vy, vz))
+                self.latest[hdr[1]] = (self.now(), (x, y, z), (vx, vy, vz))
         deliver(data, addr)

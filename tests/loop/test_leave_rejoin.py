@@ -8,7 +8,6 @@ leaves it out, and ``rejoin_swarm`` puts it back in OFFBOARD and in the swarm.
 from __future__ import annotations
 
 import asyncio
-import os
 
 import numpy as np
 import pytest
@@ -21,7 +20,6 @@ from vehicles.fleet import FleetConfig
 
 pytestmark = pytest.mark.slow
 
-OFFSET = 27000 + (os.getpid() % 97) * 20  # away from PX4's ports and the other tests' ranges
 
 
 async def _next_snapshots(gcs: Gcs, count: int) -> list[LoopSnapshot]:
@@ -38,12 +36,12 @@ def _member(snap: LoopSnapshot, sysid: int) -> bool:
     return bool(snap.members[snap.fleet.slot_of(sysid)])
 
 
-async def test_a_vehicle_leaves_the_swarm_and_rejoins() -> None:
+async def test_a_vehicle_leaves_the_swarm_and_rejoins(port_offset: int) -> None:
     k = 4.0
-    cfg = FleetConfig(count=3, model="point", speed_factor=k, port_offset=OFFSET, bind_host="127.0.0.1")
+    cfg = FleetConfig(count=3, model="point", speed_factor=k, port_offset=port_offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
         await vehicles.wait_ready(timeout_s=15.0)
-        async with Gcs.open(gcs_config(OFFSET, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
+        async with Gcs.open(gcs_config(port_offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(3, timeout_s=15.0)
             for step in (gcs.arm_all, lambda: gcs.takeoff_all(5.0), gcs.start_swarm):
                 r = await step()

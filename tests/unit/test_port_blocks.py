@@ -84,3 +84,16 @@ def test_a_block_whose_ports_someone_bound_without_the_lock_is_skipped() -> None
                 g.release()
     finally:
         squatter.close()
+
+
+def test_no_test_derives_its_ports_from_the_pid() -> None:
+    """Offsets like ``2000 + (pid % 50) * 200`` collide when two runs' pids agree: tests take
+    the ``port_offset`` fixture (tests/conftest.py) instead."""
+    from pathlib import Path
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    pattern = re.compile(r"getpid\(\)\s*[%+]")
+    offenders = [str(p.relative_to(root)) for p in root.rglob("*.py")
+                 if p.name != Path(__file__).name and pattern.search(p.read_text(encoding="utf-8"))]
+    assert not offenders, offenders

@@ -265,11 +265,20 @@ def _workers(rig: Rig, offset: int, count: int | None = None,
 async def bring_up(gcs: Gcs, sysids: list[int] | None, n: int) -> list[int]:
     got = await gcs.wait_for_vehicles(n, timeout_s=30.0)
     targets = sysids or got
-    for step in (lambda: gcs.arm_all(targets), lambda: gcs.takeoff_all(ALT_M, separation_m=1.0, sysids=targets),
-                 lambda: gcs.start_swarm(targets)):
+    for step in (lambda: gcs.arm_all(targets), lambda: gcs.takeoff_all(ALT_M, separation_m=1.0, sysids=targets)):
         result = await step()
         if not result.ok:
             raise RuntimeError(result.describe())
+    result = await gcs.start_swarm(targets)
+    for _ in range(3):
+        # TEMPORARILY_REJECTED: the vehicle has not yet seen a second of setpoints. On the wall clock
+        # a starved GCS (a loaded box) makes that second late; the stream goes on, so ask again.
+        again = [r.sysid for r in result.rows if not r.ok and "TEMPORARILY_REJECTED" in f"{r.outcome} {r.detail}"]
+        if result.ok or len(again) < sum(1 for r in result.rows if not r.ok):
+            break
+        result = await gcs.start_swarm(again)
+    if not result.ok:
+        raise RuntimeError(result.describe())
     return targets
 
 

@@ -20,6 +20,7 @@ from gcs.chaos.wire import _Factory
 from gcs.link import LinkConfig, SigningConfig
 from gcs.link.codec import frame_header, split_frames
 from gcs.loop import Gcs, GcsConfig
+from gcs.loop.preflight import PreflightPolicy
 from px4_contract import FlightMode, sitl_ports
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig
@@ -131,7 +132,9 @@ async def _signed_flight(tmp_path: Path, offset: int):
                       signing_key=key, param_overrides={"COM_OF_LOSS_T": 5.0})
     capture = Capture()
     link = LinkConfig(host="127.0.0.1", port_offset=offset, signing=SigningConfig.from_key_file(key_file))
-    gcs = Gcs.open(GcsConfig(link=link, reference=REF, speed_factor=K), params=PARAMS,
+    # (the pre-flight check sets the failsafe parameters: COM_OF_LOSS_T 5 s there too)
+    policy = PreflightPolicy(values={**PreflightPolicy().values, "COM_OF_LOSS_T": 5.0}, max_offboard_loss_s=5.0)
+    gcs = Gcs.open(GcsConfig(link=link, reference=REF, speed_factor=K, preflight=policy), params=PARAMS,
                    environment=chaos_environment(), tuning=TUNING, endpoint_factory=capture)
     return key, offset, cfg, capture, gcs
 

@@ -141,10 +141,12 @@ async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(po
         await vehicles.wait_ready(timeout_s=60.0)
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(2, timeout_s=10.0)
+            await _bring_up(gcs, 2)
+            # after the bring-up: its pre-flight check sets COM_OBL_RC_ACT to the policy's value
+            # (hold), even over a safe one such as land
             for name, value in (("COM_OBL_RC_ACT", int(OffboardLossAction.LAND)), ("COM_OF_LOSS_T", 1.0)):
                 result = await gcs.set_param_all(name, value)
                 assert result.ok, result.describe()
-            await _bring_up(gcs, 2)
             await gcs.clock.sleep(2.0)
             assert all(vehicles.vehicle(s).commander.mode == FlightMode.OFFBOARD for s in (1, 2))
         t_stop = vehicles.sim_t

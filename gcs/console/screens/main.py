@@ -10,11 +10,11 @@ import numpy as np
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import Footer, RichLog, Static
 
 from gcs.loop import LoopSnapshot
 
+from ..commands import ActionCommands
 from ..keymap import bindings
 from ..map_render import MapLayers
 from ..messages import ActionFinished, TuningChanged
@@ -52,6 +52,7 @@ class ConsoleSettings:
     auto_quit_s: float | None = None  # headless runs: quit after this many seconds
     ready_timeout_s: float = 180.0
     keymap: tuple[tuple[str, str], ...] = ()  # (binding id, keys) from the keymap file (keymap_file.py)
+    keymap_file: str = ""  # where they came from (shown in the event log)
 
 
 def _time(snap: LoopSnapshot | None) -> str:
@@ -64,8 +65,9 @@ class EventLog(RichLog):
     can_focus = False
 
 
-class ConsoleScreen(ActionKeys, Screen[None]):
+class ConsoleScreen(ActionKeys):
     BINDINGS = bindings()
+    COMMANDS = {ActionCommands}  # ctrl+p: the vehicle and fleet actions by name
     AUTO_FOCUS = ""  # nothing: ↑ ↓ belong to the tuning panel until the grid is clicked or tabbed to
     DEFAULT_CSS = """
     ConsoleScreen #left { width: 3fr; }
@@ -109,12 +111,15 @@ class ConsoleScreen(ActionKeys, Screen[None]):
                 yield Static("no actions yet: select a vehicle (j/k or a click) for its keys; the footer and ? "
                              "(help) list them", id="actions")
                 yield EventLog(id="log", max_lines=1000, wrap=False, markup=False)
-        yield Footer()
+        yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.query_one("#actions", Static).border_title = "actions"
         self.query_one("#log", RichLog).border_title = "events"
         self._show_tuning()
+        if self.settings.keymap:
+            self.log_line(f"keys: {len(self.settings.keymap)} remapped by {self.settings.keymap_file or 'a keymap'} "
+                          "(? shows them)")
         self.refresh_from_port()
         self.set_interval(1.0 / self.settings.refresh_hz, self.refresh_from_port)
         if self.settings.autostart:

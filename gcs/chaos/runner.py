@@ -240,10 +240,7 @@ def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None 
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
     safety = SafetyConfig() if rig.prediction else SafetyConfig(max_report_age_s=0.0, loss_time_s=0.0)
     loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None, safety=safety)
-    # no pre-flight check: the faults are about flight, and the fence upload the check needs gets no
-    # MISSION_ACK from vehicles.worker processes today ("fence plan of sysid 1: no MISSION_ACK after
-    # 5 retries"), which refused every start_swarm since the mission merge
-    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor, preflight=None)
+    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
 
 
 def _open(rig: Rig, offset: int, factory: EndpointFactory = open_udp_endpoint, *, attempts: int = 6,

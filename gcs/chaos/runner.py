@@ -17,12 +17,13 @@ asserts: the tests in ``tests/chaos`` and ``swarmgcs chaos`` read the outcome.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import shutil
 import tempfile
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,7 +89,7 @@ class Rig:
     spacing_m: float = 5.0
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
     prediction: bool = True  # False: the safety layer without dead reckoning or loss margin (F8's "before")
-    # the loss faults fly in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
+    # the loss and duplicate/reorder faults fly in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
     # time, so a starved process slows the flight instead of starving the vehicles' setpoints, and
     # the figures say what the loss did, not what the box's load did. speed_factor is then a cap.
     lockstep: bool = True
@@ -355,6 +356,16 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
         await asyncio.gather(*(w.stop() for w in workers))
 
 
+@contextlib.asynccontextmanager
+async def _lockstep(rig: Rig) -> AsyncIterator[LockstepClock | None]:
+    """A started lockstep clock for the fault (None when ``rig.lockstep`` is off)."""
+    if not rig.lockstep:
+        yield None
+        return
+    async with LockstepClock(rig.speed_factor) as clock:
+        yield clock
+
+
 def _loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
     """``p`` loss each way while the swarm flies (seeded per vehicle and direction: the k-th
     datagram to or from a vehicle has the same fate in every run); bring-up and landing on a
@@ -365,16 +376,10 @@ def _loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
 
         def fault_on(on: bool) -> None:
             lossy.loss_rx = lossy.loss_tx = p if on else 0.0
-        clock = LockstepClock(rig.speed_factor) if rig.lockstep else None
-        if clock is not None:
-            await clock.start()
-        try:
+        async with _lockstep(rig) as clock:
             await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
                               lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on,
                               tap, clock)
-        finally:
-            if clock is not None:
-                await clock.close()
     return run
 
 
@@ -386,9 +391,14 @@ async def _delay(o: FaultOutcome, rig: Rig, offset: int) -> None:
 
 
 async def _dup_reorder(o: FaultOutcome, rig: Rig, offset: int) -> None:
+    # in lockstep too (duplicates know no time; a held datagram goes out after the next one, or
+    # after at most 50 ms of simulated time: the wall-clock hold is 50 ms / K, and lockstep never
+    # runs faster than K)
     dup = DuplicateEndpointFactory(0.2, seed=rig.seed + 3)
     f = ReorderEndpointFactory(0.2, max_hold_s=0.05 / rig.speed_factor, seed=rig.seed + 4, inner=dup)
-    await _wire_fault(o, rig, offset, f, 6, lambda: {"duplicated": dup.duplicated, "reordered": f.reordered})
+    async with _lockstep(rig) as clock:
+        await _wire_fault(o, rig, offset, f, 6, lambda: {"duplicated": dup.duplicated, "reordered": f.reordered},
+                          clock=clock)
 
 
 # --------------------------------------------------------------------------- process faults

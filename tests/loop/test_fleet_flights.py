@@ -48,7 +48,8 @@ def test_sixteen_vehicles_mill_for_sixty_seconds(tmp_path: Path, port_offset: in
 
     scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "milling.toml",
                              {"vehicles.model": "point", "run.duration_s": 60.0})
-    result = run_sitl(scenario, tmp_path, speed_factor=2.0,  # slack for a busy 2-core box
+    # lockstep (the backend's default): 4x is a cap, a busy box only slows the flight down
+    result = run_sitl(scenario, tmp_path, speed_factor=4.0,
                       options=SitlOptions(port_offset=port_offset))
     m = result.metrics
     assert m["vehicles_lost"] == 0 and m["offboard_dropouts"] == 0, m

@@ -235,18 +235,20 @@ def classify(gcs: Gcs, ignore: set[int] | None = None) -> dict[str, list[int]]:
 
 
 def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None = None,
-            out_dir: Path | None = None) -> GcsConfig:
+            out_dir: Path | None = None, preflight: bool = True) -> GcsConfig:
     link = LinkConfig(host="127.0.0.1", port_offset=offset, command_attempts=attempts,
                       signing=signing,  # type: ignore[arg-type]
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None)
     safety = SafetyConfig() if rig.prediction else SafetyConfig(max_report_age_s=0.0, loss_time_s=0.0)
     loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None, safety=safety)
-    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor)
+    return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor,
+                     **({} if preflight else {"preflight": None}))
 
 
 def _open(rig: Rig, offset: int, factory: EndpointFactory = open_udp_endpoint, *, attempts: int = 6,
-          source: object | None = None, out_dir: Path | None = None, clock: LockstepClock | None = None) -> Gcs:
-    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir), params=PARAMS,
+          source: object | None = None, out_dir: Path | None = None, clock: LockstepClock | None = None,
+          preflight: bool = True) -> Gcs:
+    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir, preflight=preflight), params=PARAMS,
                     environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory,
                     clock=clock)
 
@@ -263,6 +265,9 @@ def _workers(rig: Rig, offset: int, count: int | None = None,
 async def bring_up(gcs: Gcs, sysids: list[int] | None, n: int) -> list[int]:
     got = await gcs.wait_for_vehicles(n, timeout_s=30.0)
     targets = sysids or got
+    # the pre-flight check (parameters, fence upload) before arming: run by takeoff_all it comes
+    # after the arm, and 16 fence uploads on a loaded box outlast COM_DISARM_PRFLT (take-off DENIED)
+    await gcs.preflight_all(targets)
     for step in (lambda: gcs.arm_all(targets), lambda: gcs.takeoff_all(ALT_M, separation_m=1.0, sysids=targets)):
         result = await step()
         if not result.ok:
@@ -605,7 +610,9 @@ async def _bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
     peer = HostilePeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
                        period_s=0.1 / rig.speed_factor)
     try:
-        async with _open(rig, offset) as gcs:
+        # no pre-flight check: the hostile peer is a scripted MAVLink peer, no PX4 (it has no
+        # parameters or fence to set), and the check would refuse the whole swarm for it
+        async with _open(rig, offset, preflight=False) as gcs:
             await peer.start()
             rec = Recorder(chaos_environment(), ignore={hostile_id})
             gcs.loop.tick_listeners.append(rec)

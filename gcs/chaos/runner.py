@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import contextlib
 import logging
 import math
 import shutil
 import tempfile
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +48,8 @@ from gcs.link.config import LinkOptions
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from gcs.loop import Gcs, GcsConfig, LoopConfig, LoopSnapshot
+from gcs.loop.lockstep import LockstepClock
+from gcs.safety import SafetyConfig
 from gcs.types import (
     ControllerPair,
     CouzinParams,
@@ -66,6 +69,10 @@ REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl
 PARAMS = CouzinParams(r_r=1.0, dr_o=1.0, dr_a=14.0, speed_m_s=3.0)
 TUNING = Tuning(0.0, 1.0, 0.5)
 ALT_M = 8.0
+# PX4 disarms a vehicle armed but not taken off within COM_DISARM_PRFLT (10 s, simulated): 16
+# arms and 16 take-off commands at 4x on a loaded box can take longer than that, and a take-off
+# then comes back DENIED. No fault here is about that timer: give the bring-up the most PX4 allows.
+VEHICLE_PARAMS = {"COM_DISARM_PRFLT": 20.0}  # PX4's largest value
 SAFE_MODES = {int(FlightMode.AUTO_LOITER), int(FlightMode.AUTO_LAND), int(FlightMode.AUTO_RTL)}
 
 
@@ -85,6 +92,11 @@ class Rig:
     spacing_m: float = 5.0
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
     link: LinkOptions = LinkOptions()  # --gcs-link, --mav-sysid, --mav-compid
+    prediction: bool = True  # False: the safety layer without dead reckoning or loss margin (F8's "before")
+    # the loss and duplicate/reorder faults fly in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
+    # time, so a starved process slows the flight instead of starving the vehicles' setpoints, and
+    # the figures say what the loss did, not what the box's load did. speed_factor is then a cap.
+    lockstep: bool = True
 
 
 @dataclass
@@ -120,13 +132,13 @@ class Recorder:
     report the vehicles sent: each vehicle's latest report carried to the tick at its reported
     velocity (10 Hz reports: under 0.1 s of dead reckoning), the *true* separation."""
 
-    def __init__(self, env: Environment, ignore: set[int] | None = None, *, tap: PositionTapFactory | None = None,
-                 speed_factor: float = 1.0) -> None:
+    def __init__(self, env: Environment, ignore: set[int] | None = None, *,
+                 tap: PositionTapFactory | None = None) -> None:
         self.env = env
         self.ignore = ignore or set()
         self.breaches = 0
         self.min_sep = math.inf
-        self.tap, self.speed_factor = tap, speed_factor
+        self.tap = tap
         self.true_breaches = 0
         self.true_min_sep = math.inf
         self.outside: set[int] = set()
@@ -154,7 +166,7 @@ class Recorder:
             if m < self.env.min_separation_m:
                 self.breaches += 1
         if self.tap is not None:
-            self._true_separation(f, keep & ok)
+            self._true_separation(f, keep & ok, snap.t_s)
         if self.env.has_geofence:
             lo, hi = self.env.geofence_min_ned, self.env.geofence_max_ned
             out = ((p < lo) | (p > hi)).any(axis=1)
@@ -171,16 +183,15 @@ class Recorder:
                 self.member_s += share * dt
                 self.swarm_s += dt
 
-    def _true_separation(self, f: object, sel: np.ndarray) -> None:
-        now = time.monotonic()
+    def _true_separation(self, f: object, sel: np.ndarray, t_s: float) -> None:
         rows = []
         for k in np.flatnonzero(sel):
             got = self.tap.latest.get(int(f.sysid[k]))  # type: ignore[union-attr, attr-defined]
             if got is None:
                 continue
-            t_wall, local, vel = got
+            t_got, local, vel = got
             offset = f.pos_ned[k] - f.pos_local_ned[k]  # type: ignore[attr-defined]
-            rows.append(np.asarray(local) + np.asarray(vel) * (now - t_wall) * self.speed_factor + offset)
+            rows.append(np.asarray(local) + np.asarray(vel) * max(0.0, t_s - t_got) + offset)
         if len(rows) > 1:
             p = np.array(rows)
             d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
@@ -228,39 +239,55 @@ def classify(gcs: Gcs, ignore: set[int] | None = None) -> dict[str, list[int]]:
 
 
 def _config(rig: Rig, offset: int, *, attempts: int = 6, signing: object | None = None,
-            out_dir: Path | None = None, override_preflight: bool = False) -> GcsConfig:
+            out_dir: Path | None = None, override_preflight: bool = False, preflight: bool = True) -> GcsConfig:
     link = LinkConfig(host="127.0.0.1", port_offset=offset, command_attempts=attempts,
                       signing=signing,  # type: ignore[arg-type]
                       tlog_dir=out_dir / "tlogs" if out_dir is not None else None,
                       **rig.link.config_kwargs())  # type: ignore[arg-type]
-    loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None)
+    safety = SafetyConfig() if rig.prediction else SafetyConfig(max_report_age_s=0.0, loss_time_s=0.0)
+    loop = LoopConfig(log_path=out_dir / "ticks.jsonl" if out_dir is not None else None, safety=safety)
     return GcsConfig(link=link, loop=loop, reference=REF, speed_factor=rig.speed_factor,
-                     override_preflight=override_preflight)
+                     override_preflight=override_preflight, **({} if preflight else {"preflight": None}))
 
 
 def _open(rig: Rig, offset: int, factory: EndpointFactory = open_udp_endpoint, *, attempts: int = 6,
-          source: object | None = None, out_dir: Path | None = None, override_preflight: bool = False) -> Gcs:
-    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir, override_preflight=override_preflight),
-                    params=PARAMS,
-                    environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory)
+          source: object | None = None, out_dir: Path | None = None, clock: LockstepClock | None = None,
+          override_preflight: bool = False, preflight: bool = True) -> Gcs:
+    return Gcs.open(_config(rig, offset, attempts=attempts, out_dir=out_dir, override_preflight=override_preflight,
+                            preflight=preflight), params=PARAMS,
+                    environment=chaos_environment(), tuning=TUNING, source=source, endpoint_factory=factory,
+                    clock=clock)
 
 
-def _workers(rig: Rig, offset: int, count: int | None = None) -> list[ChildProcess]:
+def _workers(rig: Rig, offset: int, count: int | None = None,
+             lockstep: tuple[str, int] | None = None) -> list[ChildProcess]:
     n = rig.n if count is None else count
     home = (REF.lat_deg, REF.lon_deg, REF.alt_m)
     groups = [list(range(max(1, (n - 1) // 2))), list(range(max(1, (n - 1) // 2), n - 1)), [n - 1]]
     return [vehicle_worker(rig.n, g, offset=offset, speed_factor=rig.speed_factor, model=rig.model, home=home,
-                           spacing_m=rig.spacing_m) for g in groups if g]
+                           spacing_m=rig.spacing_m, params=VEHICLE_PARAMS, lockstep=lockstep) for g in groups if g]
 
 
 async def bring_up(gcs: Gcs, sysids: list[int] | None, n: int) -> list[int]:
     got = await gcs.wait_for_vehicles(n, timeout_s=30.0)
     targets = sysids or got
-    for step in (lambda: gcs.arm_all(targets), lambda: gcs.takeoff_all(ALT_M, separation_m=1.0, sysids=targets),
-                 lambda: gcs.start_swarm(targets)):
+    # the pre-flight check (parameters, fence upload) before arming: run by takeoff_all it comes
+    # after the arm, and 16 fence uploads on a loaded box outlast COM_DISARM_PRFLT (take-off DENIED)
+    await gcs.preflight_all(targets)
+    for step in (lambda: gcs.arm_all(targets), lambda: gcs.takeoff_all(ALT_M, separation_m=1.0, sysids=targets)):
         result = await step()
         if not result.ok:
             raise RuntimeError(result.describe())
+    result = await gcs.start_swarm(targets)
+    for _ in range(3):
+        # TEMPORARILY_REJECTED: the vehicle has not yet seen a second of setpoints. On the wall clock
+        # a starved GCS (a loaded box) makes that second late; the stream goes on, so ask again.
+        again = [r.sysid for r in result.rows if not r.ok and "TEMPORARILY_REJECTED" in f"{r.outcome} {r.detail}"]
+        if result.ok or len(again) < sum(1 for r in result.rows if not r.ok):
+            break
+        result = await gcs.start_swarm(again)
+    if not result.ok:
+        raise RuntimeError(result.describe())
     return targets
 
 
@@ -294,15 +321,18 @@ def _fill(o: FaultOutcome, rec: Recorder, state: dict[str, list[int]]) -> None:
 # --------------------------------------------------------------------------- wire faults
 async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFactory, attempts: int,
                       stats: Callable[[], dict[str, object]], fault_on: Callable[[bool], None] | None = None,
-                      tap: PositionTapFactory | None = None) -> None:
+                      tap: PositionTapFactory | None = None, clock: LockstepClock | None = None) -> None:
     """Fly ``rig`` through a wire fault. With ``fault_on`` the fault is switched on for the fault
     phase only (bring-up and landing on a clean wire); without it, it is on throughout. ``tap``:
-    a :class:`PositionTapFactory` under the fault, for the true separation."""
-    workers = _workers(rig, offset)
+    a :class:`PositionTapFactory` under the fault, for the true separation; ``clock``: a started
+    lockstep clock the vehicles step on."""
+    workers = _workers(rig, offset, lockstep=clock.address if clock is not None else None)
     await asyncio.gather(*(w.start() for w in workers))
     try:
-        async with _open(rig, offset, factory, attempts=attempts) as gcs:
-            rec = Recorder(chaos_environment(), tap=tap, speed_factor=rig.speed_factor)
+        async with _open(rig, offset, factory, attempts=attempts, clock=clock) as gcs:
+            if tap is not None:
+                tap.now = gcs.clock.now
+            rec = Recorder(chaos_environment(), tap=tap)
             sysids = await bring_up(gcs, None, rig.n)
             gcs.loop.tick_listeners.append(rec)
             since = gcs.link.events_total
@@ -327,6 +357,8 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
                 o.extra["statustext"] = texts[:4]
             o.extra["late_ticks"] = gcs.loop.late_ticks
             o.extra["offboard_timer_late"] = gcs.link.offboard_late
+            if clock is not None:
+                o.extra["lockstep_speed_factor"] = round(clock.achieved_speed_factor(), 2)
             o.extra.update(stats())
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and o.separation_breaches == 0 and o.geofence_exits == 0
@@ -335,18 +367,30 @@ async def _wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointF
         await asyncio.gather(*(w.stop() for w in workers))
 
 
+@contextlib.asynccontextmanager
+async def _lockstep(rig: Rig) -> AsyncIterator[LockstepClock | None]:
+    """A started lockstep clock for the fault (None when ``rig.lockstep`` is off)."""
+    if not rig.lockstep:
+        yield None
+        return
+    async with LockstepClock(rig.speed_factor) as clock:
+        yield clock
+
+
 def _loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
     """``p`` loss each way while the swarm flies (seeded per vehicle and direction: the k-th
     datagram to or from a vehicle has the same fate in every run); bring-up and landing on a
     clean wire, so a command that 10 tries did not get through is not what fails the fault."""
     async def run(o: FaultOutcome, rig: Rig, offset: int) -> None:
-        tap = PositionTapFactory(time.monotonic)
+        tap = PositionTapFactory()
         lossy = SeededLossEndpointFactory(0.0, 0.0, seed=rig.seed, inner=tap)
 
         def fault_on(on: bool) -> None:
             lossy.loss_rx = lossy.loss_tx = p if on else 0.0
-        await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
-                          lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on, tap)
+        async with _lockstep(rig) as clock:
+            await _wire_fault(o, rig, offset, lossy, 6 if p < 0.25 else 10,
+                              lambda: {"dropped": lossy.dropped_rx + lossy.dropped_tx, "seed": rig.seed}, fault_on,
+                              tap, clock)
     return run
 
 
@@ -358,9 +402,14 @@ async def _delay(o: FaultOutcome, rig: Rig, offset: int) -> None:
 
 
 async def _dup_reorder(o: FaultOutcome, rig: Rig, offset: int) -> None:
+    # in lockstep too (duplicates know no time; a held datagram goes out after the next one, or
+    # after at most 50 ms of simulated time: the wall-clock hold is 50 ms / K, and lockstep never
+    # runs faster than K)
     dup = DuplicateEndpointFactory(0.2, seed=rig.seed + 3)
     f = ReorderEndpointFactory(0.2, max_hold_s=0.05 / rig.speed_factor, seed=rig.seed + 4, inner=dup)
-    await _wire_fault(o, rig, offset, f, 6, lambda: {"duplicated": dup.duplicated, "reordered": f.reordered})
+    async with _lockstep(rig) as clock:
+        await _wire_fault(o, rig, offset, f, 6, lambda: {"duplicated": dup.duplicated, "reordered": f.reordered},
+                          clock=clock)
 
 
 # --------------------------------------------------------------------------- process faults

@@ -19,7 +19,8 @@ import pytest
 from loop_helpers import ENV, MILLING, REF, TUNING, Worker, gcs_config
 
 from gcs.frames import GeoPoint, LocalFrameAlignment, geodetic_to_ned
-from gcs.link import CommandOutcome, EventKind, LossyEndpointFactory
+from gcs.chaos.wire import SeededLossEndpointFactory
+from gcs.link import CommandOutcome, EventKind
 from gcs.loop import Gcs, PreflightPolicy
 from px4_contract import FlightMode, OffboardLossAction
 from vehicles.fleet import Fleet as VehicleFleet
@@ -49,7 +50,8 @@ def test_sixteen_vehicles_mill_for_sixty_seconds(tmp_path: Path, port_offset: in
 
     scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "milling.toml",
                              {"vehicles.model": "point", "run.duration_s": 60.0})
-    result = run_sitl(scenario, tmp_path, speed_factor=2.0,  # slack for a busy 2-core box
+    # lockstep (the backend's default): 4x is a cap, a busy box only slows the flight down
+    result = run_sitl(scenario, tmp_path, speed_factor=4.0,
                       options=SitlOptions(port_offset=port_offset))
     m = result.metrics
     assert m["vehicles_lost"] == 0 and m["offboard_dropouts"] == 0, m
@@ -75,7 +77,8 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
     # the fault is in flight: bring-up (arm, take off, OFFBOARD) on a clean link, then 20 % loss
     # each way while the swarm flies, then a clean link again for the landing. (Bring-up under
     # loss is a different claim: one vehicle in 8 timed out its take-off ACK after 6 tries once.)
-    lossy = LossyEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
+    # (seeded per vehicle and direction: the same datagrams lost in every run, however they interleave)
+    lossy = SeededLossEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
     worker = Worker(n, list(range(n)), offset=offset, speed_factor=k)
     await worker.start()
     try:
@@ -138,7 +141,7 @@ async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(po
     offset, k = port_offset, 4.0
     cfg = FleetConfig(count=2, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         # the pre-flight check sets the failsafe parameters the policy requires before take-off:
         # ask it for LAND on offboard loss (its default is hold)
         policy = PreflightPolicy(values={**PreflightPolicy().values, "COM_OBL_RC_ACT": float(OffboardLossAction.LAND),
@@ -167,7 +170,7 @@ async def test_alignment_of_vehicles_spawned_metres_apart(port_offset: int) -> N
     cfg = FleetConfig(count=4, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1",
                       spacing_m=7.0)
     async with VehicleFleet(cfg) as vehicles:
-        await vehicles.wait_ready(timeout_s=10.0)
+        await vehicles.wait_ready(timeout_s=60.0)
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.wait_for_vehicles(4, timeout_s=10.0)
             for s in range(1, 5):
@@ -202,7 +205,7 @@ async def test_duplicate_sysid_is_shown_and_never_commanded(port_offset: int) ->
     a = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset, bind_host="127.0.0.1")
     b = FleetConfig(count=1, model="point", speed_factor=k, port_offset=offset + 1, bind_host="127.0.0.1")
     async with VehicleFleet(a) as va, VehicleFleet(b) as vb:
-        await asyncio.gather(va.wait_ready(timeout_s=10.0), vb.wait_ready(timeout_s=10.0))
+        await asyncio.gather(va.wait_ready(timeout_s=60.0), vb.wait_ready(timeout_s=60.0))
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
             await gcs.link.wait_for_vehicles(sysids=[1], timeout_s=10.0)
             assert await gcs.link.wait_for_state(1, lambda r: r.duplicate, 5.0)

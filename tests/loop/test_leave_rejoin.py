@@ -20,6 +20,8 @@ from vehicles.fleet import FleetConfig
 
 pytestmark = pytest.mark.slow
 
+
+
 async def _next_snapshots(gcs: Gcs, count: int) -> list[LoopSnapshot]:
     """The next ``count`` snapshots the loop publishes (bounded: the caller wraps it in a timeout)."""
     out: list[LoopSnapshot] = []

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import os
 import socket
 
 import numpy as np
@@ -24,8 +23,6 @@ from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig
 
 REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
-# odd offsets, by pid: never the multiples of 20 of tests/vehicles, nor another run's
-OFFSET = 4007 + (os.getpid() % 97) * 100
 
 
 def test_wire_format_round_trip_and_rejects() -> None:
@@ -102,12 +99,13 @@ async def test_clock_never_runs_faster_than_its_speed_factor() -> None:
         assert loop.time() - wall0 >= 0.09  # 1 s at 10x is at least 0.1 s of wall time (grain 0.01)
 
 
-@pytest.mark.parametrize(("model", "offset"), [("point", OFFSET), ("f450", OFFSET + 20)])
-async def test_swarm_in_lockstep_exact_rates_no_late_tick(model: str, offset: int) -> None:
+@pytest.mark.parametrize("model", ["point", "f450"])
+async def test_swarm_in_lockstep_exact_rates_no_late_tick(model: str, port_offset: int) -> None:
     """Two vehicles and the GCS on one clock, asked for 50x: every tick on time (the loop at
     1/tau), the offboard stream reaches each vehicle at 20 Hz of *its* simulated time, and the
     two clocks agree to one physics step. The JSBSim F450 as well as the point mass."""
     async with LockstepClock(50.0) as clock:
+        offset = port_offset
         vcfg = FleetConfig(count=2, model=model, speed_factor=50.0, port_offset=offset, bind_host="127.0.0.1",
                            lockstep=clock.address)
         gcfg = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=offset), reference=REF)
@@ -149,13 +147,13 @@ async def test_swarm_in_lockstep_exact_rates_no_late_tick(model: str, offset: in
     assert clock.dropped == 0
 
 
-async def test_vehicles_fall_back_to_their_own_clock_when_the_clock_goes_quiet(monkeypatch) -> None:
+async def test_vehicles_fall_back_to_their_own_clock_when_the_clock_goes_quiet(monkeypatch, port_offset: int) -> None:
     import vehicles.fleet as fleet_module
 
     monkeypatch.setattr(fleet_module, "VEHICLE_WAIT_WALL_S", 0.3)
     clock = LockstepClock(20.0)
     await clock.start()
-    vcfg = FleetConfig(count=1, model="point", speed_factor=20.0, port_offset=OFFSET + 50, bind_host="127.0.0.1",
+    vcfg = FleetConfig(count=1, model="point", speed_factor=20.0, port_offset=port_offset, bind_host="127.0.0.1",
                        lockstep=clock.address)
     async with VehicleFleet(vcfg) as vehicles:
         await vehicles.wait_ready(timeout_s=10.0)

@@ -110,4 +110,4 @@ def test_a_name_that_is_neither_file_nor_shipped(installed: Path, tmp_path: Path
     proc = _run(installed, "run", "canyno", cwd=tmp_path)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "canyno" in lines[0] and "canyon, milling" in lines[0], proc.stderr
+    assert len(lines) == 1 and "canyno" in lines[0] and "canyon, canyon_milling" in lines[0] and "pulse" in lines[0], proc.stderr

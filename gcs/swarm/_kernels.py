@@ -541,6 +541,19 @@ def _nearest_brute(pos, idx, a):
 
 
 @njit(cache=True)
+def _bounds(pos, idx):
+    """The bounding box (lo, hi per axis) of the agents idx (inf, -inf when idx is empty)."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k in range(idx.shape[0]):
+        for a in range(3):
+            v = pos[idx[k], a]
+            lo[a] = min(lo[a], v)
+            hi[a] = max(hi[a], v)
+    return lo, hi
+
+
+@njit(cache=True)
 def nearest_distances(pos, idx, cell_hint_m):
     """Distance from each agent idx[k] to its nearest other agent in idx (inf if alone).
 
@@ -553,13 +566,7 @@ def nearest_distances(pos, idx, cell_hint_m):
     out = np.full(m, np.inf)
     if m < 2:
         return out
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    for k in range(m):
-        for c in range(3):
-            v = pos[idx[k], c]
-            lo[c] = min(lo[c], v)
-            hi[c] = max(hi[c], v)
+    lo, hi = _bounds(pos, idx)
     extent = max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2])
     cell_m = max(cell_hint_m, extent / 32.0) * (1.0 + 1e-9)
     if m <= 2000 or not cell_m > 0.0:  # all pairs, each once
@@ -624,14 +631,7 @@ def _pair_grid(pos, idx, cell_m, max_cells):
     the bounding box would need more than max_cells of them, up to 8 cell_m), else a
     spatial hash of cell_m. Returns (cells, dims, start, order, mask),
     mask < 0 for the dense grid."""
-    m = idx.shape[0]
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    for k in range(m):
-        for a in range(3):
-            v = pos[idx[k], a]
-            lo[a] = min(lo[a], v)
-            hi[a] = max(hi[a], v)
+    lo, hi = _bounds(pos, idx)
     # the smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose grid over the
     # bounding box fits in max_cells; a hash when even that does not fit
     c = cell_m * (1.0 + 1e-9)

@@ -105,6 +105,8 @@ class _FastType:
         self.orders = tuple(cls.orders)  # type: ignore[attr-defined]
 
 
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)
+
 # the telemetry every vehicle streams all the time: decoded here without pymavlink's generic
 # decode (header struct, map lookups, per-field type checks); byte-identical messages (tested)
 _FAST_TYPES: dict[int, _FastType] = {
@@ -113,8 +115,7 @@ _FAST_TYPES: dict[int, _FastType] = {
         mavlink.MAVLink_local_position_ned_message, mavlink.MAVLink_global_position_int_message,
         mavlink.MAVLink_extended_sys_state_message)
     if all(n == 1 for n in cls.lengths) and "s" not in cls.unpacker.format  # type: ignore[attr-defined]
-} if getattr(mavlink, "mcrf4xx", None) is not None else {}
-_mcrf4xx = getattr(mavlink, "mcrf4xx", None)
+} if _mcrf4xx is not None else {}
 
 
 def _decode_fast(data: bytes, n: int) -> MAVLinkMessage | None:

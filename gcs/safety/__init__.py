@@ -6,6 +6,7 @@ from gcs.safety.filters import (
     SafetyConfig,
     SafetyResult,
     apply_safety,
+    apply_safety_reference,
     clamp_speed,
     dead_reckon,
     fence_clamp,
@@ -14,5 +15,5 @@ from gcs.safety.filters import (
     wall_bounds,
 )
 
-__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "dead_reckon", "fence_clamp", "loss_margin",
+__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "apply_safety_reference", "clamp_speed", "dead_reckon", "fence_clamp", "loss_margin",
            "separation_filter", "wall_bounds"]

@@ -30,10 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.safety._kernel import safety_kernel
 from gcs.types import Environment
 
-__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "clamp_speed", "dead_reckon", "fence_clamp", "loss_margin",
-           "separation_filter", "wall_bounds"]
+__all__ = ["SafetyConfig", "SafetyResult", "apply_safety", "apply_safety_reference", "clamp_speed", "dead_reckon",
+           "fence_clamp", "loss_margin", "separation_filter", "wall_bounds"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,7 +242,64 @@ def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, con
                  *, commanded: np.ndarray | None = None, present: np.ndarray | None = None,
                  vel_meas_ned: np.ndarray | None = None, report_age_s: np.ndarray | None = None,
                  loss: np.ndarray | None = None) -> SafetyResult:
-    """The whole layer: fence, separation, the fence again (so that separation never pushes a
+    """The whole layer, as :func:`apply_safety_reference` defines it, in one compiled call
+    (``gcs.safety._kernel``; equal to the reference to rounding, which the property tests check)."""
+    p_rep = _f64(pos_ned)
+    v = _f64(vel_ned)
+    n = len(p_rep)
+    if p_rep.shape != (n, 3) or v.shape != (n, 3):
+        raise ValueError(f"apply_safety needs (N,3) positions and velocities, got {p_rep.shape} and {v.shape}")
+    has_meas = vel_meas_ned is not None
+    meas = _f64(vel_meas_ned).reshape(n, 3) if has_meas else _EMPTY_3
+    age = _f64(report_age_s).reshape(n) if report_age_s is not None else _EMPTY_1
+    q = _f64(loss).reshape(n) if loss is not None else _EMPTY_1
+    commanded_m = np.ones(n, dtype=bool) if commanded is None else _bool(commanded, n)
+    present_m = np.ones(n, dtype=bool) if present is None else _bool(present, n)
+    lo_env, hi_env = bounds_from_environment(env)
+    walls = (np.array([(w.north_m, w.north_min_m, w.north_max_m, w.gap_east_min_m, w.gap_east_max_m)
+                       for w in env.walls], dtype=float).reshape(-1, 5) if env.walls else _NO_WALLS)
+    target_sep = env.min_separation_m + config.separation_buffer_m
+    guard = max(config.separation_guard_m, 2.0 * target_sep)
+    out = np.empty((n, 3))
+    fence, sep, spd, outside = (np.empty(n, dtype=bool) for _ in range(4))
+    min_pair = safety_kernel(p_rep, v, meas, has_meas, age, report_age_s is not None, q, loss is not None,
+                             commanded_m, present_m, lo_env, hi_env, walls, float(config.wall_margin_m),
+                             float(config.max_report_age_s), float(config.lag_s), float(config.loss_time_s),
+                             float(config.max_loss), float(config.fence_horizon_s), float(config.restore_speed_m_s),
+                             float(target_sep), float(config.separation_horizon_s), float(guard),
+                             int(config.iterations), float(config.max_speed_h_m_s), float(config.max_speed_v_m_s),
+                             out, fence, sep, spd, outside)
+    out.setflags(write=False)
+    return SafetyResult(out, fence, sep, spd, outside, float(min_pair))
+
+
+_EMPTY_1 = np.zeros(0)
+_EMPTY_3 = np.zeros((0, 3))
+_NO_WALLS = np.zeros((0, 5))
+
+
+def _f64(a: object) -> np.ndarray:
+    """C-contiguous, writable float64 (the kernel's one specialisation; copied only when needed)."""
+    arr = np.asarray(a, dtype=np.float64)
+    if not (arr.flags.c_contiguous and arr.flags.writeable):
+        arr = np.array(arr, dtype=np.float64, order="C")
+    return arr
+
+
+def _bool(a: object, n: int) -> np.ndarray:
+    arr = np.asarray(a, dtype=bool)
+    if arr.shape != (n,):
+        arr = np.broadcast_to(arr, (n,))
+    if not (arr.flags.c_contiguous and arr.flags.writeable):
+        arr = np.array(arr, dtype=bool, order="C")
+    return arr
+
+
+def apply_safety_reference(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment,
+                           config: SafetyConfig = SafetyConfig(), *, commanded: np.ndarray | None = None,
+                           present: np.ndarray | None = None, vel_meas_ned: np.ndarray | None = None,
+                           report_age_s: np.ndarray | None = None, loss: np.ndarray | None = None) -> SafetyResult:
+    """The whole layer (in numpy, law by law; :func:`apply_safety` is the compiled equivalent): fence, separation, the fence again (so that separation never pushes a
     vehicle through a bound), then the speed clip (which only shrinks magnitudes, keeping signs,
     so it cannot undo a fence limit). With ``report_age_s`` (N,) the reported positions are first
     dead-reckoned to now at ``vel_meas_ned``; with ``loss`` (N,) the separation of each vehicle's

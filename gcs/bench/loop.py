@@ -43,6 +43,7 @@ from gcs.types import (
     Environment,
     SwarmView,
     Tuning,
+    idle_pose,
 )
 from px4_contract import DEFAULT_HOME
 from px4_contract.port_blocks import BLOCK_VEHICLES, acquire_port_block, block_ports
@@ -59,7 +60,7 @@ class _PlaneOperator:
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
         c = view.centroid_ned
         hand = ControllerPose(c + np.array([20.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.zeros(3), True, True, t_s)
-        return ControllerPair(hand, ControllerPair.idle(t_s).right)
+        return ControllerPair(hand, idle_pose(t_s))
 
     def close(self) -> None:
         pass

@@ -171,6 +171,7 @@ class Codec:
             self._accept_unsigned = signing.accept_unsigned
         self.bad_packets = 0
         self.rejected = {"unsigned": 0, "signature": 0, "replay": 0}
+        self.refused = 0  # bad_packets + signature_rejects, kept as one number for the Fleet table
 
     @property
     def mav(self) -> mavlink.MAVLink:
@@ -213,11 +214,13 @@ class Codec:
                 msgs = self._rx.parse_buffer(data)
             except mavlink.MAVError:
                 self.bad_packets += 1
+                self.refused += 1
                 return []
             if not msgs:
                 return []
         good = [m for m in msgs if m.get_msgId() >= 0]  # robust parsing yields BAD_DATA (-1)
         self.bad_packets += len(msgs) - len(good)
+        self.refused += len(msgs) - len(good)
         if self._verifier is None:
             return good
         kept = []
@@ -232,6 +235,7 @@ class Codec:
                 kept.append(m)
             else:
                 self.rejected[why] += 1
+                self.refused += 1
         return kept
 
     @property

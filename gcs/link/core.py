@@ -20,7 +20,7 @@ from gcs.frames import GeoPoint
 from gcs.link.codec import MAVLinkMessage
 from gcs.link.config import LinkConfig
 from gcs.link.events import EventKind, EventLog
-from gcs.link.fleet import PeerLink, VehicleRecord
+from gcs.link.fleet import FleetTable, PeerLink, VehicleRecord
 from gcs.link.tlog import TlogWriter
 
 __all__ = ["Inbox", "LinkCore"]
@@ -54,6 +54,7 @@ class LinkCore:
         self.clock = clock
         self.reference = reference  # the world frame's origin; the first vehicle's if None
         self.vehicles: dict[int, VehicleRecord] = {}
+        self.table = FleetTable()  # the records' arrays, one row per sysid (what a Fleet is built from)
         self.events = EventLog(clock)
         self.tlog = TlogWriter(config.tlog_dir) if config.tlog_dir is not None else None
         self.lost: set[int] = set()  # sysids whose HEARTBEAT stopped (until one arrives)

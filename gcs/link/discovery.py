@@ -53,7 +53,7 @@ class Discovery:
         if rec is None:
             if msgid != MsgId.HEARTBEAT or msg.type == MavType.GCS or msg.autopilot == MavAutopilot.INVALID:
                 return
-            rec = core.vehicles[sysid] = VehicleRecord(sysid=sysid, first_heard_s=now)
+            rec = core.vehicles[sysid] = core.table.new_record(sysid, now)
             core.events.emit(sysid, EventKind.DISCOVERED, f"{ep.role}:{ep.port} from {addr[0]}:{addr[1]}")
             core.spawn(self._on_discovered(sysid))
         peer = rec.links.get(key)

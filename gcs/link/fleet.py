@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from operator import attrgetter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,7 +19,7 @@ from gcs.link.enums import MavLandedState
 from gcs.link.transport import Address, Endpoint, PortRole
 from px4_contract import FlightMode, flight_mode_from_custom
 
-__all__ = ["Fleet", "LinkStats", "PeerLink", "VehicleRecord"]
+__all__ = ["Fleet", "FleetTable", "LinkStats", "PeerLink", "VehicleRecord"]
 
 
 class LinkStats:
@@ -222,55 +223,121 @@ class Fleet:
 
     @staticmethod
     def empty(t_s: float = 0.0) -> Fleet:
-        return build_fleet([], t_s, 1.5)
+        return FleetTable().build({}, t_s, 1.5)
+
+
+_SYSIDS = 256  # MAVLink sysids 0..255: one row each
+
+_FLOATS = attrgetter("battery_voltage_v", "battery_remaining_pct", "last_heard_s", "last_heartbeat_s",
+                     "setpoint_set_s", "telemetry_bad_s")
+_FLAGS = attrgetter("armed", "streaming", "duplicate", "signed")
+_INTS = attrgetter("custom_mode", "landed_state", "errors_comm")
+
+
+class FleetTable:
+    """The link's per-vehicle arrays, one row per sysid, so that a :class:`Fleet` is a few
+    gathers rather than a Python loop over records.
+
+    A record made by :meth:`new_record` holds *views* of its rows as ``pos_local_ned``,
+    ``vel_local_ned``, ``attitude_rpy_rad`` and ``global_deg_m``: the telemetry handlers write
+    into them in place, as they always have, and the table sees it. The frame alignment and
+    home change rarely and are copied in by :meth:`set_alignment` and :meth:`set_home`. The
+    remaining scalars are read from the records in one C-level pass (``attrgetter``).
+    """
+
+    def __init__(self) -> None:
+        nan3 = np.full((_SYSIDS, 3), np.nan)
+        self.pos_local = nan3.copy()
+        self.vel_local = nan3.copy()
+        self.attitude = nan3.copy()
+        self.global_deg_m = nan3.copy()
+        self.home = nan3.copy()
+        self.origin = nan3.copy()
+        self.offset = nan3.copy()
+        self.rot = np.tile(np.eye(3), (_SYSIDS, 1, 1))
+        self.yaw_offset = np.zeros(_SYSIDS)  # world yaw -> local yaw, rad
+        self.aligned = np.zeros(_SYSIDS, dtype=bool)
+
+    def new_record(self, sysid: int, first_heard_s: float) -> VehicleRecord:
+        """A fresh record for ``sysid`` whose telemetry arrays are this table's rows (reset)."""
+        for a in (self.pos_local, self.vel_local, self.attitude, self.global_deg_m, self.home, self.origin,
+                  self.offset):
+            a[sysid] = np.nan
+        self.rot[sysid] = np.eye(3)
+        self.yaw_offset[sysid] = 0.0
+        self.aligned[sysid] = False
+        return VehicleRecord(sysid=sysid, first_heard_s=first_heard_s, pos_local_ned=self.pos_local[sysid],
+                             vel_local_ned=self.vel_local[sysid], attitude_rpy_rad=self.attitude[sysid],
+                             global_deg_m=self.global_deg_m[sysid])
+
+    def set_alignment(self, rec: VehicleRecord) -> None:
+        """Copy the record's origin and frame alignment into its row."""
+        s = rec.sysid
+        self.origin[s] = _geo_row(rec.origin)
+        if rec.alignment is None:
+            self.rot[s] = np.eye(3)
+            self.offset[s] = np.nan
+            self.yaw_offset[s] = 0.0
+            self.aligned[s] = False
+        else:
+            self.rot[s] = np.asarray(rec.rot_flat, dtype=float).reshape(3, 3)
+            self.offset[s] = rec.alignment.offset_ned
+            self.yaw_offset[s] = rec.yaw_offset_rad
+            self.aligned[s] = True
+
+    def set_home(self, rec: VehicleRecord) -> None:
+        self.home[rec.sysid] = _geo_row(rec.home)
+
+    def build(self, vehicles: dict[int, VehicleRecord], now_s: float, lost_after_s: float) -> Fleet:
+        """The snapshot of ``vehicles`` (sysid -> record made by :meth:`new_record`)."""
+        ids = sorted(vehicles)
+        n = len(ids)
+        recs = [vehicles[s] for s in ids]
+        idx = np.array(ids, dtype=np.intp)
+        pos_local = self.pos_local[idx]
+        vel_local = self.vel_local[idx]
+        rot = self.rot[idx]
+        aligned = self.aligned[idx]
+        pos_world = np.einsum("nij,nj->ni", rot, pos_local) + self.offset[idx]
+        vel_world = np.einsum("nij,nj->ni", rot, vel_local)
+        vel_world[~aligned] = np.nan
+        floats = np.array([_FLOATS(r) for r in recs], dtype=float).reshape(n, 6)
+        flags = np.array([_FLAGS(r) for r in recs], dtype=bool).reshape(n, 4)
+        ints = np.array([_INTS(r) for r in recs], dtype=np.int64).reshape(n, 3)
+        # the primary link's loss and what our parser refused from the vehicle's addresses
+        loss = np.empty(n)
+        rejected = np.zeros(n, dtype=np.int64)
+        for k, r in enumerate(recs):
+            peer = r.primary_peer or r.primary(now_s, lost_after_s)
+            loss[k] = peer.stats.recent_loss() if peer is not None else math.nan
+            for p in r.links.values():
+                rejected[k] += p.codec.refused  # type: ignore[attr-defined]
+        last_heartbeat = floats[:, 3]
+        set_s = floats[:, 4]
+        streaming = flags[:, 1]
+        with np.errstate(invalid="ignore"):
+            age = np.where(streaming & np.isfinite(set_s), now_s - set_s, np.inf)
+        link_ok = now_s - last_heartbeat < lost_after_s
+        telemetry_ok = now_s - floats[:, 5] >= TELEMETRY_OK_AFTER_S
+        sysid = idx.astype(np.int64)
+        glob = self.global_deg_m[idx]
+        home = self.home[idx]
+        origin = self.origin[idx]
+        att = self.attitude[idx]
+        arrays = [pos_local, vel_local, pos_world, vel_world, glob, home, origin, att, floats, flags, ints, aligned,
+                  rejected, loss, age, link_ok, telemetry_ok, sysid]
+        for a in arrays:
+            a.setflags(write=False)
+        return Fleet(
+            t_s=now_s, sysid=sysid, custom_mode=ints[:, 0], armed=flags[:, 0], landed_state=ints[:, 1],
+            pos_ned=pos_world, vel_ned=vel_world, pos_local_ned=pos_local, global_deg_m=glob, home_deg_m=home,
+            origin_deg_m=origin, attitude_rpy_rad=att, battery_voltage_v=floats[:, 0],
+            battery_remaining_pct=floats[:, 1], last_heard_s=floats[:, 2], last_heartbeat_s=last_heartbeat,
+            packet_loss=loss, setpoint_age_s=age, streaming=streaming, link_ok=link_ok, aligned=aligned,
+            duplicate=flags[:, 2], rx_rejected=rejected, vehicle_rx_rejected=ints[:, 2], signed=flags[:, 3],
+            telemetry_ok=telemetry_ok,
+        )
 
 
 def _geo_row(g: GeoPoint | None) -> tuple[float, float, float]:
     return (g.lat_deg, g.lon_deg, g.alt_m) if g is not None else (math.nan, math.nan, math.nan)
-
-
-def build_fleet(records: list[VehicleRecord], now_s: float, lost_after_s: float) -> Fleet:
-    recs = sorted(records, key=lambda r: r.sysid)
-    n = len(recs)
-    nan3 = (math.nan, math.nan, math.nan)
-    pos_local = np.array([r.pos_local_ned for r in recs], dtype=float).reshape(n, 3)
-    vel_local = np.array([r.vel_local_ned for r in recs], dtype=float).reshape(n, 3)
-    rot = np.array([r.rot_flat for r in recs], dtype=float).reshape(n, 3, 3)
-    offset = np.array([r.alignment.offset_ned if r.alignment is not None else nan3 for r in recs],
-                      dtype=float).reshape(n, 3)
-    pos_world = np.einsum("nij,nj->ni", rot, pos_local) + offset
-    vel_world = np.einsum("nij,nj->ni", rot, vel_local)
-    aligned = np.array([r.alignment is not None for r in recs], dtype=bool)
-    vel_world[~aligned] = np.nan
-    glob = np.array([r.global_deg_m for r in recs], dtype=float).reshape(n, 3)
-    home = np.array([_geo_row(r.home) for r in recs], dtype=float).reshape(n, 3)
-    origin = np.array([_geo_row(r.origin) for r in recs], dtype=float).reshape(n, 3)
-    att = np.array([r.attitude_rpy_rad for r in recs], dtype=float).reshape(n, 3)
-    rows = []
-    for r in recs:
-        peer = r.primary_peer or r.primary(now_s, lost_after_s)
-        loss = peer.stats.recent_loss() if peer is not None else math.nan
-        age = now_s - r.setpoint_set_s if r.streaming and math.isfinite(r.setpoint_set_s) else math.inf
-        rows.append((r.battery_voltage_v, r.battery_remaining_pct, r.last_heard_s, r.last_heartbeat_s, loss, age))
-    vals = np.array(rows, dtype=float).reshape(n, 6)
-    flags = np.array([(r.armed, r.streaming, now_s - r.last_heartbeat_s < lost_after_s, r.duplicate) for r in recs],
-                     dtype=bool).reshape(n, 4)
-    ints = np.array([(r.sysid, r.custom_mode, r.landed_state) for r in recs], dtype=np.int64).reshape(n, 3)
-    rejected = np.array([sum(p.codec.bad_packets + p.codec.signature_rejects  # type: ignore[attr-defined]
-                             for p in r.links.values()) for r in recs], dtype=np.int64).reshape(n)
-    telemetry_ok = np.array([now_s - r.telemetry_bad_s >= TELEMETRY_OK_AFTER_S for r in recs], dtype=bool).reshape(n)
-    errors_comm = np.array([r.errors_comm for r in recs], dtype=np.int64).reshape(n)
-    signed = np.array([r.signed for r in recs], dtype=bool).reshape(n)
-    arrays = [pos_local, vel_local, pos_world, vel_world, glob, home, origin, att, vals, flags, ints, aligned,
-              rejected, errors_comm, signed, telemetry_ok]
-    for a in arrays:
-        a.setflags(write=False)
-    return Fleet(
-        t_s=now_s, sysid=ints[:, 0], custom_mode=ints[:, 1], armed=flags[:, 0], landed_state=ints[:, 2],
-        pos_ned=pos_world, vel_ned=vel_world, pos_local_ned=pos_local, global_deg_m=glob, home_deg_m=home,
-        origin_deg_m=origin, attitude_rpy_rad=att, battery_voltage_v=vals[:, 0], battery_remaining_pct=vals[:, 1],
-        last_heard_s=vals[:, 2], last_heartbeat_s=vals[:, 3], packet_loss=vals[:, 4], setpoint_age_s=vals[:, 5],
-        streaming=flags[:, 1], link_ok=flags[:, 2], aligned=aligned, duplicate=flags[:, 3],
-        rx_rejected=rejected, vehicle_rx_rejected=errors_comm, signed=signed,
-        telemetry_ok=telemetry_ok,
-    )

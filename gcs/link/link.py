@@ -45,7 +45,7 @@ from gcs.link.config import LinkConfig
 from gcs.link.core import Inbox, LinkCore
 from gcs.link.discovery import Discovery
 from gcs.link.events import EventKind, LinkEvent
-from gcs.link.fleet import Fleet, VehicleRecord, build_fleet
+from gcs.link.fleet import Fleet, VehicleRecord
 from gcs.link.housekeeping import Housekeeping
 from gcs.link.offboard import Offboard
 from gcs.link.params import Params
@@ -108,7 +108,7 @@ class Link:
         return self.core.reference
 
     def fleet(self) -> Fleet:
-        return build_fleet(list(self.core.vehicles.values()), self.clock.now(), self.config.lost_after_s)
+        return self.core.table.build(self.core.vehicles, self.clock.now(), self.config.lost_after_s)
 
     def sysids(self) -> list[int]:
         return sorted(self.core.vehicles)

@@ -59,9 +59,12 @@ class Offboard:
         ``send_now`` they also go out at once (the timer then skips them this period)."""
         now = self._core.clock.now()
         vehicles = self._core.vehicles
-        vel_rows = np.asarray(vel_ned, dtype=float).tolist()
-        yaw_list = np.asarray(yaw_rad, dtype=float).tolist()
+        vel = np.asarray(vel_ned, dtype=float).reshape(-1, 3)
+        yaw = np.asarray(yaw_rad, dtype=float).reshape(-1)
+        vel_rows = vel.tolist()
+        yaw_list = yaw.tolist()
         batch: list[VehicleRecord] = []
+        rows: list[int] = []
         for k, sysid in enumerate(sysids):
             rec = vehicles.get(int(sysid))
             if rec is None or not rec.streaming:
@@ -71,35 +74,43 @@ class Offboard:
             rec.setpoint_yaw_rad = yaw_list[k]
             rec.setpoint_set_s = now
             batch.append(rec)
+            rows.append(k)
         if send_now:
-            self.send_setpoints(batch, now)
+            self._send(batch, vel[rows], yaw[rows], now)
 
     def send_setpoints(self, recs: list[VehicleRecord], now: float) -> None:
-        """Send the latest setpoint of each record: one by one through pymavlink, or for larger
-        unsigned batches through the vectorised encoder (byte-identical frames)."""
+        """Send the latest setpoint of each record."""
+        self._send(recs, np.array([r.setpoint_vel_ned for r in recs], dtype=float).reshape(-1, 3),
+                   np.array([r.setpoint_yaw_rad for r in recs], dtype=float), now)
+
+    def _send(self, recs: list[VehicleRecord], vel_ned: np.ndarray, yaw_rad: np.ndarray, now: float) -> None:
+        """Send these world-frame setpoints (rows as ``recs``, which hold the same values): one by
+        one through pymavlink, or for larger unsigned batches through the vectorised encoder
+        (byte-identical frames), turned into each vehicle's local frame with the link's table."""
         core = self._core
         cfg = core.config
-        recs = [r for r in recs if not r.duplicate]
         if cfg.signing is not None or len(recs) < 8:
             for rec in recs:
                 self._send_one(rec, now)
             return
-        peers = [rec.primary_peer or rec.primary(now, cfg.lost_after_s) for rec in recs]
-        keep = [k for k, p in enumerate(peers) if p is not None]
-        recs = [recs[k] for k in keep]
-        peers = [peers[k] for k in keep]
+        lost_after = cfg.lost_after_s
+        peers = [rec.primary_peer or rec.primary(now, lost_after) for rec in recs]
+        keep = [k for k, (r, p) in enumerate(zip(recs, peers, strict=True)) if p is not None and not r.duplicate]
+        if len(keep) != len(recs):
+            recs = [recs[k] for k in keep]
+            peers = [peers[k] for k in keep]
+            vel_ned, yaw_rad = vel_ned[keep], yaw_rad[keep]
         if not recs:
             return
-        vel = np.array([r.setpoint_vel_ned for r in recs], dtype=float)
-        rot = np.array([r.rot_flat for r in recs], dtype=float).reshape(-1, 3, 3)
-        vel_local = np.einsum("nji,nj->ni", rot, vel)  # R^T v
-        yaw = np.array([r.setpoint_yaw_rad + r.yaw_offset_rad for r in recs], dtype=float)
+        table = core.table
+        sysids = np.array([r.sysid for r in recs], dtype=np.intp)
+        vel_local = np.einsum("nji,nj->ni", table.rot[sysids], vel_ned)  # R^T v
+        yaw = yaw_rad + table.yaw_offset[sysids]
         yaw = np.where(np.isfinite(yaw), yaw, 0.0)
         codecs = [p.codec for p in peers]
         seqs = np.array([c.seq for c in codecs], dtype=np.int64)  # type: ignore[attr-defined]
-        frames = encode_setpoints_v2(seqs, cfg.system_id, cfg.component_id, int(now * 1000),
-                                     np.array([r.sysid for r in recs]), vel_local, yaw, int(VELOCITY_YAW_TYPEMASK),
-                                     int(MavFrame.LOCAL_NED))
+        frames = encode_setpoints_v2(seqs, cfg.system_id, cfg.component_id, int(now * 1000), sysids, vel_local,
+                                     yaw, int(VELOCITY_YAW_TYPEMASK), int(MavFrame.LOCAL_NED))
         t_us = tlog_time_us(now)
         hook = self.send_hook
         tlog = core.tlog

@@ -111,6 +111,7 @@ class Telemetry:
     def _on_home_position(self, rec: VehicleRecord, msg: MAVLinkMessage, peer: PeerLink, now: float) -> None:
         rec.home = GeoPoint.from_int(msg.latitude, msg.longitude, msg.altitude)
         rec.home_local_ned = np.array([msg.x, msg.y, msg.z], dtype=float)
+        self._core.table.set_home(rec)
         if rec.origin_from != "GPS_GLOBAL_ORIGIN":
             # the origin is where the local frame's zero is: home sits at (x, y, z) in it
             lat, lon, alt = ned_to_geodetic(-rec.home_local_ned, rec.home)
@@ -131,6 +132,7 @@ class Telemetry:
         rec.alignment = LocalFrameAlignment.between(origin, reference)
         rec.rot_flat = tuple(float(x) for x in rec.alignment.rotation.ravel())
         rec.yaw_offset_rad = rec.alignment.yaw_to_local_rad(0.0)
+        core.table.set_alignment(rec)
         off = rec.alignment.offset_ned
         core.events.emit(rec.sysid, EventKind.ALIGNED,
                          f"{source}: origin at N{off[0]:.2f} E{off[1]:.2f} D{off[2]:.2f} m")

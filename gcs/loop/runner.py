@@ -29,6 +29,8 @@ from gcs.types import ControllerPair, CouzinParams, Environment, SwarmView, Tuni
 
 __all__ = ["LoopConfig", "LoopEvent", "LoopSnapshot", "SwarmLoop"]
 
+_SYSIDS = 256  # MAVLink sysids 0..255: the per-vehicle tables have one row each
+
 
 @dataclass(frozen=True, slots=True)
 class LoopConfig:
@@ -86,9 +88,14 @@ class SwarmLoop:
         self._swarm_set: set[int] = set()
         self._excluded: set[int] = set()  # out of the swarm by the operator's word, until ``include``
         self._members_prev: set[int] = set()
-        self._heading: dict[int, np.ndarray] = {}
+        # per-sysid tables (row = sysid), so that a tick does no per-vehicle Python work
+        self._in_set = np.zeros(_SYSIDS, dtype=bool)  # mirrors _swarm_set
+        self._out = np.zeros(_SYSIDS, dtype=bool)  # mirrors _excluded
+        self._heading = np.zeros((_SYSIDS, 3))  # the model's heading per vehicle
+        self._heading_known = np.zeros(_SYSIDS, dtype=bool)
+        self._yaw = np.zeros(_SYSIDS)  # the last yaw setpoint per vehicle
+        self._yaw_known = np.zeros(_SYSIDS, dtype=bool)
         self._report_ages = ReportAges(1.0 / self.rate_hz)  # dead reckoning under loss (report_age.py)
-        self._yaw: dict[int, float] = {}
         self._tick = 0
         self._running = False
         self._stop = asyncio.Event()
@@ -126,6 +133,7 @@ class SwarmLoop:
         not matter: a fleet-wide start leaves them out (``Gcs`` skips them)."""
         new = {int(s) for s in sysids} - self._excluded
         self._excluded.update(new)
+        self._out[list(new)] = True
         t_s = self.link.clock.now()
         self._pending_loop_events.extend(LoopEvent(t_s, s, "excluded", "by the operator") for s in sorted(new))
 
@@ -135,14 +143,18 @@ class SwarmLoop:
         velocity and attitude, not from where they were when they left."""
         back = {int(s) for s in sysids} & self._excluded
         self._excluded.difference_update(back)
+        rows = list(back)
+        self._out[rows] = False
+        self._heading_known[rows] = False
+        self._yaw_known[rows] = False
         t_s = self.link.clock.now()
         for s in sorted(back):
-            self._heading.pop(s, None)
-            self._yaw.pop(s, None)
             self._pending_loop_events.append(LoopEvent(t_s, s, "included", "by the operator"))
 
     def add_to_swarm(self, sysids: list[int]) -> None:
-        self._swarm_set.update(int(s) for s in sysids)
+        new = [int(s) for s in sysids]
+        self._swarm_set.update(new)
+        self._in_set[new] = True
 
     def preset_headings(self, headings: dict[int, np.ndarray]) -> None:
         """The model headings vehicles start the swarm with (instead of along their velocity or
@@ -150,12 +162,16 @@ class SwarmLoop:
         for s, h in headings.items():
             v = np.asarray(h, dtype=float)
             self._heading[int(s)] = v / np.linalg.norm(v)
+            self._heading_known[int(s)] = True
 
     def remove_from_swarm(self, sysids: list[int] | None = None) -> None:
         if sysids is None:
             self._swarm_set.clear()
+            self._in_set[:] = False
         else:
-            self._swarm_set.difference_update(int(s) for s in sysids)
+            gone = [int(s) for s in sysids]
+            self._swarm_set.difference_update(gone)
+            self._in_set[gone] = False
 
     def snapshot(self) -> LoopSnapshot | None:
         return self._snapshot
@@ -223,22 +239,22 @@ class SwarmLoop:
         t_s = fleet.t_s
         sysids = fleet.sysid
         n = fleet.n
-        in_set = np.array([int(s) in self._swarm_set and int(s) not in self._excluded for s in sysids], dtype=bool)
+        rows = sysids.astype(np.intp)
+        out_now = self._out[rows]  # excluded by the operator
+        in_set = self._in_set[rows] & ~out_now
         eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
         members = in_set & eligible
         present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
         report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
-        member_ids = {int(s) for s, m in zip(sysids, members, strict=True) if m}
+        member_ids = set(sysids[members].tolist())
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
-        joining = [k for k, s in enumerate(sysids) if int(s) not in self._heading]
-        if joining:
-            init = initial_heading(fleet.vel_ned[joining], fleet.attitude_rpy_rad[joining, 2])
-            for j, k in enumerate(joining):
-                self._heading[int(sysids[k])] = init[j]
-        ids = [int(s) for s in sysids]
-        heading = np.array([self._heading[s] for s in ids]).reshape(n, 3)
+        joining = np.flatnonzero(~self._heading_known[rows])
+        if joining.size:
+            self._heading[rows[joining]] = initial_heading(fleet.vel_ned[joining], fleet.attitude_rpy_rad[joining, 2])
+            self._heading_known[rows[joining]] = True
+        heading = self._heading[rows]
         yaw_now = np.nan_to_num(fleet.attitude_rpy_rad[:, 2])
-        yaw = np.array([self._yaw.get(s, float(yaw_now[k])) for k, s in enumerate(ids)], dtype=float)
+        yaw = np.where(self._yaw_known[rows], self._yaw[rows], yaw_now)
         pair = None
         if self.source is not None and members.any():
             view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment)
@@ -259,20 +275,19 @@ class SwarmLoop:
                                          dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s,
                                          report_age_s=report_age, loss=fleet.packet_loss),
                                self.rng)
-            for k in np.flatnonzero(members):
-                s = int(sysids[k])
-                self._heading[s] = out.heading_ned[k]
-                self._yaw[s] = float(out.yaw_sp_rad[k])
-            ids = [int(s) for s in sysids[members]]
-            link.set_velocity_setpoints(ids, out.vel_sp_ned[members], out.yaw_sp_rad[members],
+            member_rows = rows[members]
+            self._heading[member_rows] = out.heading_ned[members]
+            self._yaw[member_rows] = out.yaw_sp_rad[members]
+            self._yaw_known[member_rows] = True
+            link.set_velocity_setpoints(sysids[members].tolist(), out.vel_sp_ned[members], out.yaw_sp_rad[members],
                                         send_now=self.config.send_now)
         # vehicles in the swarm set but not members right now, and excluded ones, are held (zero
         # velocity) while the link streams to them
-        held = [int(s) for s, i, m in zip(sysids, in_set, members, strict=True)
-                if (i or int(s) in self._excluded) and not m]
-        if held:
-            link.set_velocity_setpoints(held, np.zeros((len(held), 3)),
-                                        np.array([self._yaw.get(s, 0.0) for s in held]))
+        held_mask = (in_set | out_now) & ~members
+        if held_mask.any():
+            held_rows = rows[held_mask]
+            link.set_velocity_setpoints(held_rows.tolist(), np.zeros((len(held_rows), 3)),
+                                        np.where(self._yaw_known[held_rows], self._yaw[held_rows], 0.0))
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
@@ -287,7 +302,7 @@ class SwarmLoop:
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
             polarisation=p_group, milling=m_group,
             autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
-            left=tuple(int(s) for s, i, m in zip(sysids, in_set, members, strict=True) if i and not m),
+            left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
         )
@@ -317,7 +332,7 @@ class SwarmLoop:
         held = sorted(self._swarm_set | self._excluded)
         if held:
             self.link.set_velocity_setpoints(held, np.zeros((len(held), 3)),
-                                             np.array([self._yaw.get(s, 0.0) for s in held]), send_now=True)
+                                             np.where(self._yaw_known[held], self._yaw[held], 0.0), send_now=True)
         self._pending_loop_events.append(LoopEvent(self.link.clock.now(), 0, "tick_failed",
                                                    f"{type(exc).__name__}: {exc}; swarm held"))
 

@@ -255,9 +255,7 @@ def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, con
     q = _f64(loss).reshape(n) if loss is not None else _EMPTY_1
     commanded_m = np.ones(n, dtype=bool) if commanded is None else _bool(commanded, n)
     present_m = np.ones(n, dtype=bool) if present is None else _bool(present, n)
-    lo_env, hi_env = bounds_from_environment(env)
-    walls = (np.array([(w.north_m, w.north_min_m, w.north_max_m, w.gap_east_min_m, w.gap_east_max_m)
-                       for w in env.walls], dtype=float).reshape(-1, 5) if env.walls else _NO_WALLS)
+    lo_env, hi_env, walls = _environment_arrays(env)
     target_sep = env.min_separation_m + config.separation_buffer_m
     guard = max(config.separation_guard_m, 2.0 * target_sep)
     out = np.empty((n, 3))
@@ -273,6 +271,22 @@ def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, con
     return SafetyResult(out, fence, sep, spd, outside, float(min_pair))
 
 
+def _environment_arrays(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's view of an environment: its bounds and its walls as a (W,5) array, built
+    once per Environment (immutable) rather than every tick."""
+    cached = _ENV_CACHE.get(id(env))
+    if cached is not None and cached[0] is env:
+        return cached[1]
+    lo, hi = bounds_from_environment(env)
+    walls = (np.array([(w.north_m, w.north_min_m, w.north_max_m, w.gap_east_min_m, w.gap_east_max_m)
+                       for w in env.walls], dtype=float).reshape(-1, 5) if env.walls else _NO_WALLS)
+    if len(_ENV_CACHE) > 64:
+        _ENV_CACHE.clear()
+    _ENV_CACHE[id(env)] = (env, (lo, hi, walls))
+    return lo, hi, walls
+
+
+_ENV_CACHE: dict[int, tuple[Environment, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 _EMPTY_1 = np.zeros(0)
 _EMPTY_3 = np.zeros((0, 3))
 _NO_WALLS = np.zeros((0, 5))

@@ -150,11 +150,14 @@ class Offboard:
     async def run_timer(self) -> None:
         """Re-send each streaming vehicle's latest setpoint when it falls due.
 
-        The timer wakes four times per period. A vehicle is due one period after its last send;
-        while the loop itself is feeding it (``send_now`` within the last period) the timer waits
-        a little longer (period + grain/2), so that the loop's sends replace the timer's instead
-        of adding to them. Either way the wire rate stays at ``offboard_rate_hz`` (or the loop's
-        rate if that is higher) and no gap exceeds 1.25 periods.
+        A vehicle the loop itself is feeding (its last send was the loop's, ``send_now``) falls
+        due ``period + grain/2`` after that send, at that exact instant: the loop's next send,
+        even a few milliseconds late, replaces the timer's instead of adding to it, and a loop
+        that stops leaves a gap of 1.125 periods. A vehicle the timer feeds falls due
+        ``period - grain/2`` after its last send, on the timer's grain (a quarter period), which
+        holds it at ``offboard_rate_hz``. The timer sleeps until the next instant anything can
+        fall due (at most one period: a stream started meanwhile waits that long for its first
+        re-send), instead of waking every grain to find nothing to do.
         """
         core = self._core
         clock = core.clock
@@ -162,22 +165,35 @@ class Offboard:
         grain = period / 4.0
         due_free = period - grain / 2.0
         due_fed = period + grain / 2.0
-        next_t = clock.now()
+        eps = 1e-9 * period  # a sleep that ends a hair early must not spin
+        grid = clock.now()  # the grain points: grid + k * grain
+        target = grid
         while core.running:
             now = clock.now()
             self.ticks += 1
+            if now - target > grain:  # woke more than a grain late (a starved process)
+                self.late += 1
             due: list[VehicleRecord] = []
+            wake_fed = math.inf  # the earliest instant a fed vehicle falls due
+            wake_free = math.inf  # ... and a timer-fed one
             for rec in list(core.vehicles.values()):
                 if not rec.streaming:
                     continue
-                since = now - rec.setpoint_sent_s
-                fed = rec.setpoint_sent_s == rec.setpoint_set_s and now - rec.setpoint_set_s < period
-                if since >= (due_fed if fed else due_free):
+                sent = rec.setpoint_sent_s
+                if sent == rec.setpoint_set_s and now - sent < due_fed - eps:
+                    wake_fed = min(wake_fed, sent + due_fed)
+                elif now - sent >= due_free - eps:
                     due.append(rec)
+                else:
+                    wake_free = min(wake_free, sent + due_free)
             if due:
                 self.send_setpoints(due, now)
-            next_t += grain
-            if next_t < clock.now():  # fell behind: do not burst to catch up
-                self.late += 1
-                next_t = clock.now() + grain
-            await clock.sleep_until(next_t)
+                wake_free = min(wake_free, now + due_free)
+            after = clock.now()
+            if grid <= after:  # the next grain point after now (never a burst to catch up)
+                grid += grain * (math.floor((after - grid) / grain) + 1)
+            limit = min(wake_free, after + period)
+            while grid < limit - eps:  # skip the grain points at which nothing falls due
+                grid += grain
+            target = min(grid, wake_fed)
+            await clock.sleep_until(target)

@@ -16,7 +16,18 @@ from gcs.link.core import LinkCore
 from gcs.link.enums import ARM_FORCE_MAGIC, CommandOutcome, MavCmd, MavComponent, MavModeFlag, MavResult, MsgId
 from px4_contract import FlightMode
 
-__all__ = ["CommandResult", "Commands"]
+__all__ = ["MODE_CHANGING_COMMANDS", "CommandResult", "Commands"]
+
+# Commands after which a vehicle may leave OFFBOARD because this GCS asked it to. While one is
+# outstanding (and for a heartbeat period after its last possible ACK) leaving OFFBOARD is not
+# reported as an OFFBOARD loss; a change nobody here asked for (another GCS's LAND, a failsafe)
+# still is.
+MODE_CHANGING_COMMANDS = frozenset({
+    MavCmd.DO_SET_MODE, MavCmd.NAV_LAND, MavCmd.NAV_RETURN_TO_LAUNCH, MavCmd.NAV_TAKEOFF,
+    MavCmd.DO_FLIGHTTERMINATION, MavCmd.COMPONENT_ARM_DISARM, MavCmd.DO_REPOSITION, MavCmd.DO_ORBIT,
+    MavCmd.MISSION_START,
+})
+_HEARTBEAT_SLACK_S = 1.5  # a heartbeat period (1 Hz) and its delivery
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +71,9 @@ class Commands:
         attempts = core.config.command_attempts if attempts is None else attempts
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
         our_sys, our_comp = core.config.system_id, core.config.component_id
+        if command in MODE_CHANGING_COMMANDS:
+            rec.mode_change_ours_until_s = max(rec.mode_change_ours_until_s,
+                                               t0 + attempts * timeout_s + _HEARTBEAT_SLACK_S)
 
         def matches(m: MAVLinkMessage) -> bool:
             # PX4 sends every ACK on all its links: a ground station's ACK is not ours

@@ -137,6 +137,9 @@ class VehicleRecord:
     setpoint_set_s: float = -math.inf
     setpoint_sent_s: float = -math.inf
     setpoints_sent: int = 0
+    # until when a mode change out of OFFBOARD is this GCS's own doing (a LAND, RTL, HOLD, ... it
+    # sent): such a change is no OFFBOARD loss. Link clock; -inf when nothing was asked
+    mode_change_ours_until_s: float = -math.inf
     statustext: deque[str] = field(default_factory=lambda: deque(maxlen=10))
     bad_messages: int = 0  # decoded but refused (values out of range)
     telemetry_bad_s: float = -math.inf  # when a LOCAL_POSITION_NED was last refused (non-finite, absurd)

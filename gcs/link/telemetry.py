@@ -64,7 +64,7 @@ class Telemetry:
             events.emit(rec.sysid, EventKind.REGAINED)
         if rec.custom_mode != old_mode:
             events.emit(rec.sysid, EventKind.MODE, rec.flight_mode.name if rec.flight_mode else hex(rec.custom_mode))
-            if old_mode == FlightMode.OFFBOARD and rec.streaming:
+            if old_mode == FlightMode.OFFBOARD and rec.streaming and now > rec.mode_change_ours_until_s:
                 events.emit(rec.sysid, EventKind.OFFBOARD_LOST, rec.flight_mode.name if rec.flight_mode else "")
         if rec.armed != old_armed:
             events.emit(rec.sysid, EventKind.ARMED if rec.armed else EventKind.DISARMED)

@@ -197,3 +197,33 @@ async def test_lost_and_regained() -> None:
             assert any(e.kind == EventKind.REGAINED for e in link.events()[0])
         finally:
             p.close()
+
+
+async def test_leaving_offboard_is_a_loss_only_when_this_gcs_did_not_ask_for_it() -> None:
+    """A vehicle that drops out of OFFBOARD while it is streamed lost its offboard control
+    (another ground station's LAND, a failsafe); one that leaves because this GCS sent HOLD,
+    LAND or RTL did not, even when its heartbeat with the new mode overtakes the ACK or the
+    stream is still running."""
+    async with Link(config(), clock=RealClock(FAST), reference=REF) as link:
+        p = await peer(link, 11)
+        p.custom_mode = int(FlightMode.OFFBOARD)
+        try:
+            await link.wait_for_vehicles(sysids=[11], timeout_s=5.0)
+            assert link.start_stream(11)
+            assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.OFFBOARD, 5.0)
+
+            def kinds(kind: EventKind) -> list[str]:
+                return [e.detail for e in link.events()[0] if e.kind == kind]
+
+            p.custom_mode = int(FlightMode.AUTO_LAND)  # nobody here asked for it
+            assert await _wait_for(lambda: kinds(EventKind.OFFBOARD_LOST), 5.0)
+            assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND"]
+            p.custom_mode = int(FlightMode.OFFBOARD)
+            assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.OFFBOARD, 5.0)
+            result = await link.hold(11)  # the stream keeps running: only the group verbs stop it
+            assert result.ok
+            assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.AUTO_LOITER, 5.0)
+            assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND"]
+            assert "AUTO_LOITER" in kinds(EventKind.MODE)
+        finally:
+            p.close()

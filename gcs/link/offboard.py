@@ -59,9 +59,12 @@ class Offboard:
         ``send_now`` they also go out at once (the timer then skips them this period)."""
         now = self._core.clock.now()
         vehicles = self._core.vehicles
-        vel_rows = np.asarray(vel_ned, dtype=float).tolist()
-        yaw_list = np.asarray(yaw_rad, dtype=float).tolist()
+        vel = np.asarray(vel_ned, dtype=float).reshape(-1, 3)
+        yaw = np.asarray(yaw_rad, dtype=float).reshape(-1)
+        vel_rows = vel.tolist()
+        yaw_list = yaw.tolist()
         batch: list[VehicleRecord] = []
+        rows: list[int] = []
         for k, sysid in enumerate(sysids):
             rec = vehicles.get(int(sysid))
             if rec is None or not rec.streaming:
@@ -71,35 +74,43 @@ class Offboard:
             rec.setpoint_yaw_rad = yaw_list[k]
             rec.setpoint_set_s = now
             batch.append(rec)
+            rows.append(k)
         if send_now:
-            self.send_setpoints(batch, now)
+            self._send(batch, vel[rows], yaw[rows], now)
 
     def send_setpoints(self, recs: list[VehicleRecord], now: float) -> None:
-        """Send the latest setpoint of each record: one by one through pymavlink, or for larger
-        unsigned batches through the vectorised encoder (byte-identical frames)."""
+        """Send the latest setpoint of each record."""
+        self._send(recs, np.array([r.setpoint_vel_ned for r in recs], dtype=float).reshape(-1, 3),
+                   np.array([r.setpoint_yaw_rad for r in recs], dtype=float), now)
+
+    def _send(self, recs: list[VehicleRecord], vel_ned: np.ndarray, yaw_rad: np.ndarray, now: float) -> None:
+        """Send these world-frame setpoints (rows as ``recs``, which hold the same values): one by
+        one through pymavlink, or for larger unsigned batches through the vectorised encoder
+        (byte-identical frames), turned into each vehicle's local frame with the link's table."""
         core = self._core
         cfg = core.config
-        recs = [r for r in recs if not r.duplicate]
         if cfg.signing is not None or len(recs) < 8:
             for rec in recs:
                 self._send_one(rec, now)
             return
-        peers = [rec.primary_peer or rec.primary(now, cfg.lost_after_s) for rec in recs]
-        keep = [k for k, p in enumerate(peers) if p is not None]
-        recs = [recs[k] for k in keep]
-        peers = [peers[k] for k in keep]
+        lost_after = cfg.lost_after_s
+        peers = [rec.primary_peer or rec.primary(now, lost_after) for rec in recs]
+        keep = [k for k, (r, p) in enumerate(zip(recs, peers, strict=True)) if p is not None and not r.duplicate]
+        if len(keep) != len(recs):
+            recs = [recs[k] for k in keep]
+            peers = [peers[k] for k in keep]
+            vel_ned, yaw_rad = vel_ned[keep], yaw_rad[keep]
         if not recs:
             return
-        vel = np.array([r.setpoint_vel_ned for r in recs], dtype=float)
-        rot = np.array([r.rot_flat for r in recs], dtype=float).reshape(-1, 3, 3)
-        vel_local = np.einsum("nji,nj->ni", rot, vel)  # R^T v
-        yaw = np.array([r.setpoint_yaw_rad + r.yaw_offset_rad for r in recs], dtype=float)
+        table = core.table
+        sysids = np.array([r.sysid for r in recs], dtype=np.intp)
+        vel_local = np.einsum("nji,nj->ni", table.rot[sysids], vel_ned)  # R^T v
+        yaw = yaw_rad + table.yaw_offset[sysids]
         yaw = np.where(np.isfinite(yaw), yaw, 0.0)
         codecs = [p.codec for p in peers]
         seqs = np.array([c.seq for c in codecs], dtype=np.int64)  # type: ignore[attr-defined]
-        frames = encode_setpoints_v2(seqs, cfg.system_id, cfg.component_id, int(now * 1000),
-                                     np.array([r.sysid for r in recs]), vel_local, yaw, int(VELOCITY_YAW_TYPEMASK),
-                                     int(MavFrame.LOCAL_NED))
+        frames = encode_setpoints_v2(seqs, cfg.system_id, cfg.component_id, int(now * 1000), sysids, vel_local,
+                                     yaw, int(VELOCITY_YAW_TYPEMASK), int(MavFrame.LOCAL_NED))
         t_us = tlog_time_us(now)
         hook = self.send_hook
         tlog = core.tlog
@@ -139,11 +150,14 @@ class Offboard:
     async def run_timer(self) -> None:
         """Re-send each streaming vehicle's latest setpoint when it falls due.
 
-        The timer wakes four times per period. A vehicle is due one period after its last send;
-        while the loop itself is feeding it (``send_now`` within the last period) the timer waits
-        a little longer (period + grain/2), so that the loop's sends replace the timer's instead
-        of adding to them. Either way the wire rate stays at ``offboard_rate_hz`` (or the loop's
-        rate if that is higher) and no gap exceeds 1.25 periods.
+        A vehicle the loop itself is feeding (its last send was the loop's, ``send_now``) falls
+        due ``period + grain/2`` after that send, at that exact instant: the loop's next send,
+        even a few milliseconds late, replaces the timer's instead of adding to it, and a loop
+        that stops leaves a gap of 1.125 periods. A vehicle the timer feeds falls due
+        ``period - grain/2`` after its last send, on the timer's grain (a quarter period), which
+        holds it at ``offboard_rate_hz``. The timer sleeps until the next instant anything can
+        fall due (at most one period: a stream started meanwhile waits that long for its first
+        re-send), instead of waking every grain to find nothing to do.
         """
         core = self._core
         clock = core.clock
@@ -151,22 +165,35 @@ class Offboard:
         grain = period / 4.0
         due_free = period - grain / 2.0
         due_fed = period + grain / 2.0
-        next_t = clock.now()
+        eps = 1e-9 * period  # a sleep that ends a hair early must not spin
+        grid = clock.now()  # the grain points: grid + k * grain
+        target = grid
         while core.running:
             now = clock.now()
             self.ticks += 1
+            if now - target > grain:  # woke more than a grain late (a starved process)
+                self.late += 1
             due: list[VehicleRecord] = []
+            wake_fed = math.inf  # the earliest instant a fed vehicle falls due
+            wake_free = math.inf  # ... and a timer-fed one
             for rec in list(core.vehicles.values()):
                 if not rec.streaming:
                     continue
-                since = now - rec.setpoint_sent_s
-                fed = rec.setpoint_sent_s == rec.setpoint_set_s and now - rec.setpoint_set_s < period
-                if since >= (due_fed if fed else due_free):
+                sent = rec.setpoint_sent_s
+                if sent == rec.setpoint_set_s and now - sent < due_fed - eps:
+                    wake_fed = min(wake_fed, sent + due_fed)
+                elif now - sent >= due_free - eps:
                     due.append(rec)
+                else:
+                    wake_free = min(wake_free, sent + due_free)
             if due:
                 self.send_setpoints(due, now)
-            next_t += grain
-            if next_t < clock.now():  # fell behind: do not burst to catch up
-                self.late += 1
-                next_t = clock.now() + grain
-            await clock.sleep_until(next_t)
+                wake_free = min(wake_free, now + due_free)
+            after = clock.now()
+            if grid <= after:  # the next grain point after now (never a burst to catch up)
+                grid += grain * (math.floor((after - grid) / grain) + 1)
+            limit = min(wake_free, after + period)
+            while grid < limit - eps:  # skip the grain points at which nothing falls due
+                grid += grain
+            target = min(grid, wake_fed)
+            await clock.sleep_until(target)

@@ -22,10 +22,10 @@ from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
-from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
+from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
-from gcs.types import ControllerPair, CouzinParams, Environment, SwarmView, Tuning
+from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
 
 __all__ = ["LoopConfig", "LoopEvent", "LoopSnapshot", "SwarmLoop"]
 
@@ -199,9 +199,13 @@ class SwarmLoop:
             pos = np.stack([3 * n ** 0.5 * np.cos(ang), 3 * n ** 0.5 * np.sin(ang), np.full(n, -20.0)], axis=1)
             ones = np.ones(n, dtype=bool)
             head = np.tile([1.0, 0.0, 0.0], (n, 1))
-            out = compute_tick(TickInput(pos, np.zeros((n, 3)), ones, ones, head, np.zeros(n), self.last_pair,
-                                         self.tuning, self.params, self.environment, self.config.safety, 0.0),
-                               np.random.default_rng(0))
+            # the tick's compiled call with and without an operator, with the arguments a tick passes
+            for pair in (None, ControllerPair(ControllerPose(pos[0], np.array([1.0, 0.0, 0.0]), np.zeros(3), True, True,
+                                                             0.0), idle_pose())):
+                out, _ = compute_tick_fused(TickInput(pos, np.zeros((n, 3)), ones, ones, head, np.zeros(n), pair,
+                                                      self.tuning, self.params, self.environment, self.config.safety,
+                                                      0.0, report_age_s=np.zeros(n), loss=np.zeros(n)),
+                                            np.random.default_rng(0), ones)
             swarm.polarisation(out.heading_ned, ones)
             swarm.milling(pos, out.heading_ned, ones)
             swarm.nearest_neighbour_distances(pos, ones)
@@ -270,11 +274,20 @@ class SwarmLoop:
             self.last_pair = pair
         out: TickOutput | None = None
         if members.any():
-            out = compute_tick(TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair,
-                                         self.tuning, self.params, self.environment, self.config.safety, t_s,
-                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s,
-                                         report_age_s=report_age, loss=fleet.packet_loss),
-                               self.rng)
+            # compute_tick and the snapshot's metrics in one compiled call (tick.py, _tick_kernel.py)
+            out, metrics = compute_tick_fused(
+                TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair, self.tuning, self.params,
+                          self.environment, self.config.safety, t_s, dt_s=1.0 / self.rate_hz,
+                          yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s, report_age_s=report_age,
+                          loss=fleet.packet_loss),
+                self.rng, members)
+            p_group, m_group, min_sep = metrics.polarisation, metrics.milling, metrics.min_separation_m
+        else:
+            p_group = m_group = math.nan
+            nn = (swarm.nearest_neighbour_distances(np.nan_to_num(fleet.pos_ned), present) if present.sum() > 1
+                  else np.zeros(0))
+            min_sep = float(nn.min()) if nn.size else math.inf
+        if out is not None:
             member_rows = rows[members]
             self._heading[member_rows] = out.heading_ned[members]
             self._yaw[member_rows] = out.yaw_sp_rad[members]
@@ -291,9 +304,6 @@ class SwarmLoop:
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
-        p_group = float(swarm.polarisation(head_out, members)) if members.any() else math.nan
-        m_group = float(swarm.milling(np.nan_to_num(fleet.pos_ned), head_out, members)) if members.sum() > 1 else math.nan
-        nn = swarm.nearest_neighbour_distances(np.nan_to_num(fleet.pos_ned), present) if present.sum() > 1 else np.zeros(0)
         compute_s = time.perf_counter() - wall0
         snap = LoopSnapshot(
             tick=self._tick, t_s=t_s, fleet=fleet, members=members, swarm_running=self.swarm_running,
@@ -301,7 +311,7 @@ class SwarmLoop:
             u_ned=out.u_ned if out is not None else np.zeros((n, 3)),
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
             polarisation=p_group, milling=m_group,
-            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
+            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=min_sep,
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight,

@@ -15,16 +15,22 @@ The model's headings persist across ticks (the measured positions replace the mo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs import swarm
 from gcs.influence import influence_field
+from gcs.loop._tick_kernel import HAND_COLS, tick_kernel
 from gcs.safety import SafetyConfig, SafetyResult, apply_safety
-from gcs.types import ControllerPair, CouzinParams, Environment, SwarmState, Tuning
+from gcs.safety.filters import tick_constants as safety_constants
+from gcs.swarm._kernels import as_bool, as_f64
+from gcs.swarm.model import ALLPAIRS_MAX_N
+from gcs.swarm.obstacles import AVOID_GAIN, environment_tables, turn_range_m
+from gcs.types import ControllerPair, CouzinParams, Environment, InfluenceSign, SwarmState, Tuning
 
-__all__ = ["TickInput", "TickOutput", "compute_tick", "initial_heading"]
+__all__ = ["TickInput", "TickMetrics", "TickOutput", "compute_tick", "compute_tick_fused", "initial_heading"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -110,3 +116,93 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
     max_step = inp.yaw_rate_max_rad_s * inp.dt_s
     yaw = (yaw_prev + np.clip(step, -max_step, max_step) + np.pi) % (2 * np.pi) - np.pi
     return TickOutput(new_heading, u, desired, alpha_u, autonomy, steered, vel_cmd, vel_sp, yaw, safe)
+
+
+@dataclass(frozen=True, slots=True)
+class TickMetrics:
+    """The snapshot's order parameters, over the loop's members (``SwarmLoop``'s, before the
+    law drops the ones without a position), and the closest pair of present vehicles."""
+
+    polarisation: float  # gcs.swarm.polarisation(heading', members); NaN without members
+    milling: float  # gcs.swarm.milling(nan_to_num(pos), heading', members); NaN below two members
+    min_separation_m: float  # min of gcs.swarm.nearest_neighbour_distances(nan_to_num(pos), present); inf below two
+
+
+_NO_NOISE = np.zeros((0, 3))
+_EMPTY_1 = np.zeros(0)
+_CONSTANTS: dict[tuple[int, int, int, int], tuple[object, tuple]] = {}
+
+
+def _constants(inp: TickInput) -> tuple:
+    """The kernel's parameters that change only with the tuning, the model, the environment or
+    the safety configuration (all immutable): built once per combination, found by identity."""
+    key = (id(inp.tuning), id(inp.params), id(inp.environment), id(inp.safety))
+    hit = _CONSTANTS.get(key)
+    owners = (inp.tuning, inp.params, inp.environment, inp.safety)
+    if hit is not None and all(a is b for a, b in zip(hit[0], owners, strict=True)):  # type: ignore[arg-type]
+        return hit[1]
+    t, p, env, cfg = owners
+    planes, _, boxes = environment_tables(env)
+    couzin = (p.r_r ** 2, p.r_o ** 2, p.r_a ** 2, math.cos(math.radians(p.fov_deg) / 2.0), p.fov_deg >= 360.0,
+              bool(p.include_self_in_orientation), bool(p.normalise_desired))
+    influence = (np.ascontiguousarray(t.B, dtype=np.float64), np.ascontiguousarray(t.K, dtype=np.float64),
+                 -1.0 if t.sign is InfluenceSign.RESTORING else 1.0, float(t.alpha),
+                 math.nan if t.u_max is None else float(t.u_max))
+    motion = (planes, boxes, float(env.avoid_range_m), float(turn_range_m(p.speed_m_s, p.turn_rate_deg_s)),
+              AVOID_GAIN, float(p.max_turn_rad))
+    value = (influence, couzin, motion, float(p.noise_sd_rad), p.noise_order == "before_turn", float(p.speed_m_s),
+             safety_constants(env, cfg))
+    if len(_CONSTANTS) > 64:
+        _CONSTANTS.clear()
+    _CONSTANTS[key] = (owners, value)
+    return value
+
+
+def _hands(pair: ControllerPair) -> np.ndarray:
+    rows = np.empty((2, HAND_COLS))
+    for row, hand in zip(rows, pair, strict=True):
+        row[0] = hand.active_weight
+        row[1:4] = hand.pos_ned
+        row[4:7] = hand.vel_ned
+        row[7:10] = hand.normal_ned
+    return rows
+
+
+def compute_tick_fused(inp: TickInput, rng: np.random.Generator, loop_members: np.ndarray) -> tuple[TickOutput, TickMetrics]:
+    """``compute_tick`` and the snapshot's metrics in one compiled call (``_tick_kernel``):
+    the same result (to the last bits of the influence term, see there), the same draws from
+    ``rng``. ``loop_members`` are the loop's members (``inp.members``; the metrics are over
+    them, the law over those of them that are present). Inputs must be (N,3)/(N,) float64 and
+    bool arrays; ``report_age_s`` and ``loss`` may be None."""
+    n = len(inp.pos_ned)
+    influence, couzin, motion, noise_sd, noise_first, speed, safety = _constants(inp)
+    # writable C arrays (copies of the Fleet's read-only ones): one specialisation of the kernel
+    pos = as_f64(inp.pos_ned)
+    members = as_bool(loop_members, n)
+    present = as_bool(inp.present, n)
+    law_members = members & present
+    any_member = bool(law_members.any())
+    if noise_sd > 0.0 and any_member:
+        noise = rng.standard_normal((n, 3))  # as turn_toward draws it
+    else:
+        noise = _NO_NOISE
+    active = int(law_members.sum()) if n > ALLPAIRS_MAX_N else 0
+    use_celllist = active > ALLPAIRS_MAX_N  # couzin_directions' "auto"
+    has_pair = inp.pair is not None and n > 0
+    hands = _hands(inp.pair) if has_pair else _NO_NOISE  # type: ignore[arg-type]
+    age = inp.report_age_s
+    loss = inp.loss
+    heading, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp = (np.empty((n, 3)) for _ in range(8))
+    yaw = np.empty(n)
+    fence, sep, spd, outside = (np.empty(n, dtype=np.bool_) for _ in range(4))
+    metrics = np.empty(6)
+    tick_kernel(pos, as_f64(inp.vel_ned), present, members, as_f64(inp.heading_ned), as_f64(inp.yaw_rad),
+                has_pair, hands, *influence, *couzin, use_celllist, *motion, noise, noise_sd, noise_first, speed,
+                _EMPTY_1 if age is None else as_f64(age), age is not None,
+                _EMPTY_1 if loss is None else as_f64(loss), loss is not None,
+                *safety, float(inp.yaw_rate_max_rad_s * inp.dt_s),
+                heading, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp, yaw, fence, sep, spd, outside, metrics)
+    safe_vel.setflags(write=False)  # as apply_safety returns it
+    safe = SafetyResult(safe_vel, fence, sep, spd, outside, float(metrics[1]))
+    out = TickOutput(heading, u, desired, alpha_u, float(metrics[0]), steered, vel_cmd, vel_sp, yaw, safe)
+    return out, TickMetrics(float(metrics[2]), float(metrics[3]), float(metrics[4]))

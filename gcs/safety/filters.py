@@ -255,20 +255,24 @@ def apply_safety(pos_ned: np.ndarray, vel_ned: np.ndarray, env: Environment, con
     q = _f64(loss).reshape(n) if loss is not None else _EMPTY_1
     commanded_m = np.ones(n, dtype=bool) if commanded is None else _bool(commanded, n)
     present_m = np.ones(n, dtype=bool) if present is None else _bool(present, n)
-    lo_env, hi_env, walls = _environment_arrays(env)
-    target_sep = env.min_separation_m + config.separation_buffer_m
-    guard = max(config.separation_guard_m, 2.0 * target_sep)
     out = np.empty((n, 3))
     fence, sep, spd, outside = (np.empty(n, dtype=bool) for _ in range(4))
     min_pair = safety_kernel(p_rep, v, meas, has_meas, age, report_age_s is not None, q, loss is not None,
-                             commanded_m, present_m, lo_env, hi_env, walls, float(config.wall_margin_m),
-                             float(config.max_report_age_s), float(config.lag_s), float(config.loss_time_s),
-                             float(config.max_loss), float(config.fence_horizon_s), float(config.restore_speed_m_s),
-                             float(target_sep), float(config.separation_horizon_s), float(guard),
-                             int(config.iterations), float(config.max_speed_h_m_s), float(config.max_speed_v_m_s),
-                             out, fence, sep, spd, outside)
+                             commanded_m, present_m, *tick_constants(env, config), out, fence, sep, spd, outside)
     out.setflags(write=False)
     return SafetyResult(out, fence, sep, spd, outside, float(min_pair))
+
+
+def tick_constants(env: Environment, config: SafetyConfig) -> tuple:
+    """``safety_kernel``'s arguments from ``lo_env`` to ``max_v_m_s``, in its order: what an
+    environment and a configuration (both immutable) tell it."""
+    lo_env, hi_env, walls = _environment_arrays(env)
+    target_sep = env.min_separation_m + config.separation_buffer_m
+    guard = max(config.separation_guard_m, 2.0 * target_sep)
+    return (lo_env, hi_env, walls, float(config.wall_margin_m), float(config.max_report_age_s), float(config.lag_s),
+            float(config.loss_time_s), float(config.max_loss), float(config.fence_horizon_s),
+            float(config.restore_speed_m_s), float(target_sep), float(config.separation_horizon_s), float(guard),
+            int(config.iterations), float(config.max_speed_h_m_s), float(config.max_speed_v_m_s))
 
 
 def _environment_arrays(env: Environment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

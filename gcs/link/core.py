@@ -59,6 +59,8 @@ class LinkCore:
         self.tlog = TlogWriter(config.tlog_dir) if config.tlog_dir is not None else None
         self.lost: set[int] = set()  # sysids whose HEARTBEAT stopped (until one arrives)
         self.expectations: dict[tuple[int, int], list[Inbox]] = {}
+        # called when something starts waiting for a reply (``Link.poll``: read on readiness again)
+        self.on_wait: Callable[[], None] | None = None
         self.running = False
         self.tasks: set[asyncio.Task[object]] = set()
         self.task_errors: list[str] = []
@@ -122,6 +124,8 @@ class LinkCore:
         inbox = Inbox(predicate)
         lst = self.expectations.setdefault((sysid, int(msgid)), [])
         lst.append(inbox)
+        if self.on_wait is not None:
+            self.on_wait()
         try:
             yield inbox
         finally:

@@ -102,6 +102,10 @@ class Discovery:
         self._core.events.emit(rec.sysid, EventKind.DUPLICATE, reason)
 
     # ------------------------------------------------------------------ waiting
+    def waiting(self) -> bool:
+        """Someone waits for a vehicle to be heard or for a vehicle's state."""
+        return bool(self._discovery_waiters) or any(self._state_waiters.values())
+
     def check_discovery_waiters(self) -> None:
         for ready, fut in self._discovery_waiters:
             if not fut.done() and ready():
@@ -125,6 +129,8 @@ class Discovery:
             fut.set_result(None)
         entry = (ready, fut)
         self._discovery_waiters.append(entry)
+        if self._core.on_wait is not None:
+            self._core.on_wait()
         try:
             await clock_timeout(self._core.clock, asyncio.shield(fut), timeout_s)
         except TimeoutError:
@@ -143,6 +149,8 @@ class Discovery:
             return True
         waiter = _StateWaiter(predicate)
         self._state_waiters.setdefault(sysid, []).append(waiter)
+        if self._core.on_wait is not None:
+            self._core.on_wait()
         try:
             await clock_timeout(self._core.clock, asyncio.shield(waiter.future), timeout_s)
             return True

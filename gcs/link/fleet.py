@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.frames import GeoPoint, LocalFrameAlignment
+from gcs.link._fleet_kernel import gather_fleet
 from gcs.link.enums import MavLandedState
 from gcs.link.transport import Address, Endpoint, PortRole
 from px4_contract import FlightMode, flight_mode_from_custom
@@ -297,13 +298,9 @@ class FleetTable:
         n = len(ids)
         recs = [vehicles[s] for s in ids]
         idx = np.array(ids, dtype=np.intp)
-        pos_local = self.pos_local[idx]
-        vel_local = self.vel_local[idx]
-        rot = self.rot[idx]
-        aligned = self.aligned[idx]
-        pos_world = np.einsum("nij,nj->ni", rot, pos_local) + self.offset[idx]
-        vel_world = np.einsum("nij,nj->ni", rot, vel_local)
-        vel_world[~aligned] = np.nan
+        pos_local, vel_local, pos_world, vel_world, glob, home, origin, att, aligned = gather_fleet(
+            idx, self.pos_local, self.vel_local, self.rot, self.offset, self.aligned, self.global_deg_m, self.home,
+            self.origin, self.attitude)
         floats = np.array([_FLOATS(r) for r in recs], dtype=float).reshape(n, 6)
         flags = np.array([_FLAGS(r) for r in recs], dtype=bool).reshape(n, 4)
         ints = np.array([_INTS(r) for r in recs], dtype=np.int64).reshape(n, 3)
@@ -323,10 +320,6 @@ class FleetTable:
         link_ok = now_s - last_heartbeat < lost_after_s
         telemetry_ok = now_s - floats[:, 5] >= TELEMETRY_OK_AFTER_S
         sysid = idx.astype(np.int64)
-        glob = self.global_deg_m[idx]
-        home = self.home[idx]
-        origin = self.origin[idx]
-        att = self.attitude[idx]
         arrays = [pos_local, vel_local, pos_world, vel_world, glob, home, origin, att, floats, flags, ints, aligned,
                   rejected, loss, age, link_ok, telemetry_ok, sysid]
         for a in arrays:

@@ -90,6 +90,26 @@ class Link:
         core.spawn(self.housekeeping.run_housekeeping())
         core.spawn(self.offboard.run_timer())
 
+    def poll(self) -> None:
+        """Read every datagram queued on the sockets now, and until the next call read them on
+        readiness only while something awaits a reply (``core.expect``, the discovery waiters:
+        they turn readiness reading back on the moment they start waiting).
+
+        ``SwarmLoop.run`` calls this just before each tick: the tick sees everything that
+        arrived before it, as when every burst was read on arrival, but telemetry costs the
+        event loop one wake-up per tick instead of one per burst (about ten a period at 16
+        vehicles; docs/loop.md, "Loop cost"). Timestamps taken on receipt (``last_heard_s``)
+        are then up to a period late, far inside ``lost_after_s``. :meth:`stop_polling` goes
+        back to reading on readiness only."""
+        core = self.core
+        if core.on_wait is None:
+            core.on_wait = self.sockets.watch_all
+        self.sockets.poll(watch=bool(core.expectations) or self.discovery.waiting())
+
+    def stop_polling(self) -> None:
+        self.core.on_wait = None
+        self.sockets.watch_all()
+
     async def close(self) -> None:
         await self.core.cancel_tasks()
         self.sockets.close()

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from gcs.link.codec import Codec, MAVLinkMessage, frame_header
 from gcs.link.core import LinkCore
-from gcs.link.transport import Address, Endpoint, EndpointFactory, PortRole
+from gcs.link.transport import Address, Endpoint, EndpointFactory, PortRole, UdpEndpoint, drain_ready
 
 __all__ = ["MAX_PARSERS", "Deliver", "PeerKey", "Sockets"]
 
@@ -46,6 +46,20 @@ class Sockets:
                 self.close()
                 raise OSError(f"cannot bind UDP {cfg.host}:{port} ({role}): {exc.strerror or exc}") from exc
             self.endpoints.append(ep)
+
+    def poll(self, watch: bool) -> None:
+        """Read every queued datagram now; then go on reading on readiness only if ``watch``.
+        Endpoints other than plain UDP sockets (test and chaos wrappers) are always read on readiness."""
+        polled = [ep for ep in self.endpoints if isinstance(ep, UdpEndpoint)]
+        drain_ready(polled)
+        for ep in polled:
+            ep.watch(watch)
+
+    def watch_all(self) -> None:
+        """Read every endpoint on readiness again (the default)."""
+        for ep in self.endpoints:
+            if isinstance(ep, UdpEndpoint):
+                ep.watch(True)
 
     def close(self) -> None:
         for ep in self.endpoints:

@@ -10,12 +10,13 @@ from __future__ import annotations
 import asyncio
 import enum
 import random
+import select
 import socket
 from collections.abc import Awaitable, Callable
 from typing import Protocol
 
 __all__ = ["Address", "DatagramHandler", "Endpoint", "EndpointFactory", "LossyEndpointFactory", "PortRole",
-           "UdpEndpoint", "open_udp_endpoint"]
+           "UdpEndpoint", "drain_ready", "open_udp_endpoint"]
 
 Address = tuple[str, int]
 """A remote (host, port)."""
@@ -57,7 +58,27 @@ class UdpEndpoint:
         self._closed = False
         self.send_errors = 0
         self.recv_errors = 0
+        self._watched = True
         self._loop.add_reader(sock.fileno(), self._on_readable)
+
+    def watch(self, on: bool) -> None:
+        """Read on readiness (the default), or only when :meth:`drain` is called (a caller that
+        drains at a fixed rate saves the event loop a wake-up per burst of datagrams)."""
+        if on == self._watched or self._closed:
+            return
+        self._watched = on
+        if on:
+            self._loop.add_reader(self._sock.fileno(), self._on_readable)
+        else:
+            self._loop.remove_reader(self._sock.fileno())
+
+    def fileno(self) -> int:
+        return -1 if self._closed else self._sock.fileno()
+
+    def drain(self) -> None:
+        """Hand every queued datagram to the handler now."""
+        if not self._closed:
+            self._on_readable()
 
     def _on_readable(self) -> None:
         recv = self._sock.recvfrom
@@ -82,8 +103,21 @@ class UdpEndpoint:
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            self._loop.remove_reader(self._sock.fileno())
+            if self._watched:
+                self._loop.remove_reader(self._sock.fileno())
             self._sock.close()
+
+
+def drain_ready(endpoints: list[UdpEndpoint]) -> None:
+    """Drain those of ``endpoints`` that have datagrams queued: one ``select`` for all of them
+    instead of a failing ``recvfrom`` on each idle socket."""
+    fds = {ep.fileno(): ep for ep in endpoints}
+    fds.pop(-1, None)
+    if not fds:
+        return
+    ready, _, _ = select.select(list(fds), [], [], 0.0)
+    for fd in ready:
+        fds[fd].drain()
 
 
 async def open_udp_endpoint(host: str, port: int, role: PortRole, handler: DatagramHandler) -> Endpoint:

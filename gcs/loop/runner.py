@@ -40,6 +40,9 @@ class LoopConfig:
     log_path: Path | None = None
     send_now: bool = True  # hand each tick's setpoints to the socket at once (lowest latency)
     yaw_rate_max_rad_s: float = math.radians(90.0)  # yaw setpoints turn no faster than this
+    # read the telemetry in one batch just before each tick (Link.poll) rather than on every
+    # burst's arrival, unless something waits for a reply
+    poll_telemetry: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,8 +221,11 @@ class SwarmLoop:
         period = 1.0 / self.rate_hz
         self._running = True
         next_t = clock.now()
+        poll = self.config.poll_telemetry
         try:
             while not self._stop.is_set():
+                if poll:
+                    self.link.poll()  # the telemetry queued since the last tick, in one batch (Link.poll)
                 try:
                     self.tick_once()
                 except Exception as exc:  # noqa: BLE001 - never leave the link streaming stale velocities
@@ -230,6 +236,8 @@ class SwarmLoop:
                     next_t = clock.now() + period
                 await clock.sleep_until(next_t)
         finally:
+            if poll:
+                self.link.stop_polling()
             self._running = False
             self._new_snapshot.set()
             if self._log is not None:

@@ -33,6 +33,9 @@ __all__ = [
 ]
 
 
+_ALL = np.logical_and.reduce
+
+
 def frozen_array(value: object, shape: tuple[int, ...] | None, what: str) -> np.ndarray:
     """Copy ``value`` into a finite, read-only float array of ``shape`` (None: any shape)."""
     try:
@@ -41,7 +44,7 @@ def frozen_array(value: object, shape: tuple[int, ...] | None, what: str) -> np.
         raise ValueError(f"{what} must be numeric, got {value!r}") from exc
     if shape is not None and arr.shape != shape:
         raise ValueError(f"{what} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
+    if not _ALL(np.isfinite(arr), axis=None):  # (ndarray.all goes through a Python wrapper)
         raise ValueError(f"{what} must be finite, got {arr!r}")
     arr.setflags(write=False)
     return arr
@@ -232,7 +235,8 @@ class ControllerPose:
         object.__setattr__(self, "pos_ned", frozen_array(self.pos_ned, (3,), "ControllerPose.pos_ned"))
         object.__setattr__(self, "vel_ned", frozen_array(self.vel_ned, (3,), "ControllerPose.vel_ned"))
         normal = np.array(self.normal_ned, dtype=float)
-        norm = float(np.linalg.norm(normal)) if normal.shape == (3,) else 0.0
+        # sqrt(n . n) is what np.linalg.norm computes for a vector, without its Python overhead
+        norm = math.sqrt(normal.dot(normal)) if normal.shape == (3,) and normal.dtype == np.float64 else 0.0
         if not math.isfinite(norm) or norm == 0.0:
             raise ValueError(f"ControllerPose.normal_ned must be a finite non-zero 3-vector, got {self.normal_ned!r}")
         # an already-unit normal is kept bit for bit (re-normalising can move its last bit,
@@ -357,7 +361,8 @@ class SwarmView:
 
     @property
     def centroid_ned(self) -> np.ndarray:
-        return self.pos_ned.mean(axis=0) if len(self.pos_ned) else np.zeros(3)
+        # what ndarray.mean computes (the sum, then one division), without its Python wrapper
+        return np.add.reduce(self.pos_ned, axis=0) / len(self.pos_ned) if len(self.pos_ned) else np.zeros(3)
 
     @property
     def centroid_vel_ned(self) -> np.ndarray:

@@ -315,8 +315,7 @@ class FleetTable:
         last_heartbeat = floats[:, 3]
         set_s = floats[:, 4]
         streaming = flags[:, 1]
-        with np.errstate(invalid="ignore"):
-            age = np.where(streaming & np.isfinite(set_s), now_s - set_s, np.inf)
+        age = np.where(streaming & np.isfinite(set_s), now_s - set_s, np.inf)  # (a finite now: no invalid op)
         link_ok = now_s - last_heartbeat < lost_after_s
         telemetry_ok = now_s - floats[:, 5] >= TELEMETRY_OK_AFTER_S
         sysid = idx.astype(np.int64)

@@ -265,8 +265,8 @@ class SwarmLoop:
             self._heading[rows[joining]] = initial_heading(fleet.vel_ned[joining], fleet.attitude_rpy_rad[joining, 2])
             self._heading_known[rows[joining]] = True
         heading = self._heading[rows]
-        yaw_now = np.nan_to_num(fleet.attitude_rpy_rad[:, 2])
-        yaw = np.where(self._yaw_known[rows], self._yaw[rows], yaw_now)
+        # the last yaw setpoint, or the vehicle's yaw (NaN when unknown: the law reads NaN as 0)
+        yaw = np.where(self._yaw_known[rows], self._yaw[rows], fleet.attitude_rpy_rad[:, 2])
         pair = None
         if self.source is not None and members.any():
             view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment)
@@ -328,7 +328,7 @@ class SwarmLoop:
             self._log.write(
                 tick=self._tick, t_s=t_s, tuning=self.tuning, pair=pair, sysids=sysids, members=members,
                 u_ned=snap.u_ned, desired_ned=out.desired_ned if out is not None else np.zeros((n, 3)),
-                vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else yaw,
+                vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else np.nan_to_num(yaw),
                 events=[{"t_s": round(e.t_s, 4), "sysid": e.sysid, "kind": str(e.kind), "detail": e.detail}
                         for e in snap.events],
                 extra={"p_group": p_group, "m_group": m_group, "autonomy_share": snap.autonomy_share,

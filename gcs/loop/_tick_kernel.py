@@ -171,3 +171,32 @@ def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
                 nn_min = nn[k]
     metrics[4] = nn_min
     metrics[5] = n_loop
+
+
+@njit(cache=True)
+def select_rows(rows, out_t, in_set_t, heading_t, heading_known_t, yaw_t, yaw_known_t, link_ok, aligned, duplicate,
+                telemetry_ok, has_telemetry_ok, custom_mode, offboard_mode, streaming, pos, attitude,
+                out_now, in_set, eligible, members, present, heading, yaw):
+    """The runner's per-vehicle selection for the Fleet rows (``rows`` = sysids) in one pass:
+    excluded by the operator, in the swarm set and not excluded, eligible (healthy, in OFFBOARD,
+    streamed), members, present (aligned, a finite position, not a duplicate), the model
+    heading and the last yaw setpoint (else the vehicle's yaw) of each. Returns how many rows
+    have no model heading yet (joining: the caller sets theirs and gathers the headings again)."""
+    joining = 0
+    for t in range(rows.shape[0]):
+        s = rows[t]
+        out_now[t] = out_t[s]
+        in_set[t] = in_set_t[s] and not out_t[s]
+        healthy = link_ok[t] and aligned[t] and not duplicate[t]
+        if has_telemetry_ok:
+            healthy = healthy and telemetry_ok[t]
+        eligible[t] = healthy and custom_mode[t] == offboard_mode and streaming[t]
+        members[t] = in_set[t] and eligible[t]
+        present[t] = (aligned[t] and math.isfinite(pos[t, 0]) and math.isfinite(pos[t, 1])
+                      and math.isfinite(pos[t, 2]) and not duplicate[t])
+        for k in range(3):
+            heading[t, k] = heading_t[s, k]
+        yaw[t] = yaw_t[s] if yaw_known_t[s] else attitude[t, 2]
+        if not heading_known_t[s]:
+            joining += 1
+    return joining

@@ -20,16 +20,19 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.loop._tick_kernel import select_rows
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
+from px4_contract import FlightMode
 
 __all__ = ["LoopConfig", "LoopEvent", "LoopSnapshot", "SwarmLoop"]
 
 _SYSIDS = 256  # MAVLink sysids 0..255: the per-vehicle tables have one row each
+_OFFBOARD = int(FlightMode.OFFBOARD)
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,6 +200,8 @@ class SwarmLoop:
         now, before any vehicle depends on the loop (a first compile can take seconds, which
         would otherwise starve every vehicle's offboard watchdog). Returns the seconds spent."""
         t0 = time.perf_counter()
+        empty = Fleet.empty()
+        self._select(empty, empty.sysid.astype(np.intp))  # the selection kernel, on a Fleet's (read-only) arrays
         for n in sizes:
             ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
             pos = np.stack([3 * n ** 0.5 * np.cos(ang), 3 * n ** 0.5 * np.sin(ang), np.full(n, -20.0)], axis=1)
@@ -252,21 +257,15 @@ class SwarmLoop:
         sysids = fleet.sysid
         n = fleet.n
         rows = sysids.astype(np.intp)
-        out_now = self._out[rows]  # excluded by the operator
-        in_set = self._in_set[rows] & ~out_now
-        eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
-        members = in_set & eligible
-        present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
+        out_now, in_set, eligible, members, present, heading, yaw, joining_n = self._select(fleet, rows)
         report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
         member_ids = set(sysids[members].tolist())
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
-        joining = np.flatnonzero(~self._heading_known[rows])
-        if joining.size:
+        if joining_n:
+            joining = np.flatnonzero(~self._heading_known[rows])
             self._heading[rows[joining]] = initial_heading(fleet.vel_ned[joining], fleet.attitude_rpy_rad[joining, 2])
             self._heading_known[rows[joining]] = True
-        heading = self._heading[rows]
-        # the last yaw setpoint, or the vehicle's yaw (NaN when unknown: the law reads NaN as 0)
-        yaw = np.where(self._yaw_known[rows], self._yaw[rows], fleet.attitude_rpy_rad[:, 2])
+            heading = self._heading[rows]
         pair = None
         if self.source is not None and members.any():
             view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment)
@@ -342,6 +341,24 @@ class SwarmLoop:
         for listener in self.tick_listeners:
             listener(snap, out)
         return snap
+
+    def _select(self, fleet: Fleet, rows: np.ndarray) -> tuple:
+        """In one compiled pass (``_tick_kernel.select_rows``), per Fleet row: excluded by the
+        operator (out_now); in the swarm set and not excluded (in_set); healthy, in OFFBOARD and
+        streamed (eligible); in_set & eligible (members); aligned with a finite position and not
+        a duplicate (present); the model heading; the last yaw setpoint, else the vehicle's yaw
+        (NaN when unknown: the law reads NaN as 0); and how many have no model heading yet."""
+        n = fleet.n
+        out_now, in_set, eligible, members, present = (np.empty(n, dtype=bool) for _ in range(5))
+        heading = np.empty((n, 3))
+        yaw = np.empty(n)
+        telemetry_ok = fleet.telemetry_ok
+        joining_n = select_rows(rows, self._out, self._in_set, self._heading, self._heading_known, self._yaw,
+                                self._yaw_known, fleet.link_ok, fleet.aligned, fleet.duplicate,
+                                telemetry_ok if telemetry_ok is not None else fleet.aligned, telemetry_ok is not None,
+                                fleet.custom_mode, _OFFBOARD, fleet.streaming, fleet.pos_ned, fleet.attitude_rpy_rad,
+                                out_now, in_set, eligible, members, present, heading, yaw)
+        return out_now, in_set, eligible, members, present, heading, yaw, joining_n
 
     def _hold_after_error(self, exc: Exception) -> None:
         """A tick failed: hold every vehicle of the swarm still (zero velocity) rather than let

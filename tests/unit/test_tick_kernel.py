@@ -2,7 +2,8 @@
 (``compute_tick`` and the gcs.swarm metric functions, the oracle) on random fleets: members and
 non-members, unknown positions and velocities, bad headings, with and without an operator (one
 or two hands, a limit on the influence), noise, walls and a fence, report ages and loss, and
-more agents than the all-pairs kernel takes (the cell list)."""
+more agents than the all-pairs kernel takes (the cell list); and the runner's per-vehicle
+selection (``select_rows``) equals the numpy expressions it replaces."""
 
 from __future__ import annotations
 
@@ -13,9 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs import swarm
+from gcs.loop._tick_kernel import select_rows
 from gcs.loop.tick import TickInput, compute_tick, compute_tick_fused
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, Tuning, Wall, idle_pose
+from px4_contract import FlightMode
 
 ENVIRONMENTS = [
     Environment(),
@@ -112,3 +115,30 @@ def test_fused_tick_bit_identical_without_an_operator() -> None:
     for name in ("heading_ned", "vel_sp_ned", "yaw_sp_rad"):
         assert np.array_equal(getattr(out, name), getattr(ref, name)), name
     assert not np.array_equal(out.heading_ned, inp.heading_ned)  # it did step
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0, 1, 16, 254]), st.booleans())
+def test_select_rows_equals_the_numpy_selection(seed: int, n: int, with_telemetry_ok: bool) -> None:
+    rng = np.random.default_rng(seed)
+    rows = np.sort(rng.choice(256, n, replace=False)).astype(np.intp)
+    out_t, in_set_t, heading_known_t, yaw_known_t = (rng.random(256) < 0.5 for _ in range(4))
+    heading_t, yaw_t = rng.normal(size=(256, 3)), rng.normal(size=256)
+    link_ok, aligned, duplicate, telemetry_ok, streaming = (rng.random(n) < 0.8 for _ in range(5))
+    custom_mode = rng.choice([int(FlightMode.OFFBOARD), int(FlightMode.POSCTL)], n).astype(np.int64)
+    pos, att = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    pos[rng.random(n) < 0.1, rng.integers(0, 3)] = np.nan
+    att[rng.random(n) < 0.1, 2] = np.nan
+    outs = [np.empty(n, dtype=bool) for _ in range(5)] + [np.empty((n, 3)), np.empty(n)]
+    joining = select_rows(rows, out_t, in_set_t, heading_t, heading_known_t, yaw_t, yaw_known_t, link_ok, aligned,
+                          duplicate, telemetry_ok, with_telemetry_ok, custom_mode, int(FlightMode.OFFBOARD), streaming,
+                          pos, att, *outs)
+    out_now = out_t[rows]
+    in_set = in_set_t[rows] & ~out_now
+    healthy = link_ok & aligned & ~duplicate & (telemetry_ok if with_telemetry_ok else True)
+    eligible = healthy & (custom_mode == int(FlightMode.OFFBOARD)) & streaming
+    want = [out_now, in_set, eligible, in_set & eligible, aligned & np.isfinite(pos).all(axis=1) & ~duplicate,
+            heading_t[rows], np.where(yaw_known_t[rows], yaw_t[rows], att[:, 2])]
+    for k, (got, exp) in enumerate(zip(outs, want, strict=True)):
+        assert np.array_equal(got, exp, equal_nan=True), k
+    assert joining == int((~heading_known_t[rows]).sum())

@@ -20,6 +20,7 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
@@ -200,8 +201,12 @@ class SwarmLoop:
         now, before any vehicle depends on the loop (a first compile can take seconds, which
         would otherwise starve every vehicle's offboard watchdog). Returns the seconds spent."""
         t0 = time.perf_counter()
-        empty = Fleet.empty()
-        self._select(empty, empty.sysid.astype(np.intp))  # the selection kernel, on a Fleet's (read-only) arrays
+        # the Fleet's gathers and the selection pass, on Fleets as the link builds them: the
+        # columns of a Fleet of one row are contiguous, of more not (two numba specialisations)
+        table = FleetTable()
+        for ids in ((1,), (1, 2)):
+            dummy = table.build({s: table.new_record(s, 0.0) for s in ids}, 0.0, 1.0)
+            self._select(dummy, dummy.sysid.astype(np.intp))
         for n in sizes:
             ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
             pos = np.stack([3 * n ** 0.5 * np.cos(ang), 3 * n ** 0.5 * np.sin(ang), np.full(n, -20.0)], axis=1)

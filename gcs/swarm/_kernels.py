@@ -135,10 +135,20 @@ def _near_buckets(cx: int, cy: int, cz: int, mask: int, buckets: np.ndarray) -> 
 # neighbours cannot overflow; the quantisation (1e-12) is far below anything that matters.
 
 _FIX = float(2**40)
-CELL_REACH = 2
+CROWDED_CELL = 12  # mean agents per occupied r_a cell above which the cell list uses r_a/2 cells
 
 
 @njit(cache=True)
+def _occupied(start):
+    """How many cells of a grid (bucket starts, C+1) hold at least one agent."""
+    n = 0
+    for c in range(start.shape[0] - 1):
+        if start[c + 1] > start[c]:
+            n += 1
+    return n
+
+
+@njit(cache=True, error_model="numpy")
 def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     """Add the pairs (t, s), s in the row ranges [ranges[k, 0], ranges[k, 1]), k < n_ranges,
     of rows of sp (position, unit heading) to the zone sums acc of both agents; qh holds
@@ -147,9 +157,16 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     Each pair is seen from both sides at once: x_st = -x_ts exactly in floating point, and
     the fixed-point quantisation is odd (truncation toward zero), so each side gets exactly
     what it would get alone. Written out flat: helper functions here cost a factor of three.
+    Agent t's own sums stay in registers until the end of its scan; whether a side sees the
+    other is a 0/1 factor rather than a branch (it depends on the slow 1/sqrt, and a branch
+    on it stalls the scan when mispredicted; 15 % faster at N = 10 000). No division by
+    zero can happen (d2 > 0), so the numpy error model only drops the check.
     """
     px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
     hx, hy, hz = sp[t, 3], sp[t, 4], sp[t, 5]
+    qhx, qhy, qhz = qh[t, 0], qh[t, 1], qh[t, 2]
+    n_r = n_o = n_a = 0
+    rx = ry = rz = ox = oy = oz = ax = ay = az = 0
     for k in range(n_ranges):
         for s in range(ranges[k, 0], ranges[k, 1]):
             dx = sp[s, 0] - px
@@ -165,41 +182,47 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
             qx = int(ux * _FIX)
             qy = int(uy * _FIX)
             qz = int(uz * _FIX)
-            t_sees = see_all or hx * ux + hy * uy + hz * uz >= cos_half
-            s_sees = see_all or -(sp[s, 3] * ux + sp[s, 4] * uy + sp[s, 5] * uz) >= cos_half
+            ts = np.int64(see_all | (hx * ux + hy * uy + hz * uz >= cos_half))
+            ss = np.int64(see_all | (-(sp[s, 3] * ux + sp[s, 4] * uy + sp[s, 5] * uz) >= cos_half))
             if d2 < rr2:  # repulsion: d_r = -sum x_ij
-                if t_sees:
-                    acc[t, 0] += 1
-                    acc[t, 3] -= qx
-                    acc[t, 4] -= qy
-                    acc[t, 5] -= qz
-                if s_sees:
-                    acc[s, 0] += 1
-                    acc[s, 3] += qx
-                    acc[s, 4] += qy
-                    acc[s, 5] += qz
+                n_r += ts
+                rx -= qx * ts
+                ry -= qy * ts
+                rz -= qz * ts
+                acc[s, 0] += ss
+                acc[s, 3] += qx * ss
+                acc[s, 4] += qy * ss
+                acc[s, 5] += qz * ss
             elif d2 < ro2:  # orientation: d_o = sum v_j
-                if t_sees:
-                    acc[t, 1] += 1
-                    acc[t, 6] += qh[s, 0]
-                    acc[t, 7] += qh[s, 1]
-                    acc[t, 8] += qh[s, 2]
-                if s_sees:
-                    acc[s, 1] += 1
-                    acc[s, 6] += qh[t, 0]
-                    acc[s, 7] += qh[t, 1]
-                    acc[s, 8] += qh[t, 2]
+                n_o += ts
+                ox += qh[s, 0] * ts
+                oy += qh[s, 1] * ts
+                oz += qh[s, 2] * ts
+                acc[s, 1] += ss
+                acc[s, 6] += qhx * ss
+                acc[s, 7] += qhy * ss
+                acc[s, 8] += qhz * ss
             else:  # attraction: d_a = sum x_ij
-                if t_sees:
-                    acc[t, 2] += 1
-                    acc[t, 9] += qx
-                    acc[t, 10] += qy
-                    acc[t, 11] += qz
-                if s_sees:
-                    acc[s, 2] += 1
-                    acc[s, 9] -= qx
-                    acc[s, 10] -= qy
-                    acc[s, 11] -= qz
+                n_a += ts
+                ax += qx * ts
+                ay += qy * ts
+                az += qz * ts
+                acc[s, 2] += ss
+                acc[s, 9] -= qx * ss
+                acc[s, 10] -= qy * ss
+                acc[s, 11] -= qz * ss
+    acc[t, 0] += n_r
+    acc[t, 1] += n_o
+    acc[t, 2] += n_a
+    acc[t, 3] += rx
+    acc[t, 4] += ry
+    acc[t, 5] += rz
+    acc[t, 6] += ox
+    acc[t, 7] += oy
+    acc[t, 8] += oz
+    acc[t, 9] += ax
+    acc[t, 10] += ay
+    acc[t, 11] += az
 
 
 @njit(cache=True)
@@ -372,11 +395,18 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     m_all = idx.shape[0]
     if m_all == 0:
         return
-    # cells of r_a/REACH, a hair larger so that no neighbour is more than REACH cells away;
-    # REACH = 2 scans (5 * r_a/2)^3 instead of (3 * r_a)^3: 42 % fewer candidates
-    reach = CELL_REACH
-    cell_m = math.sqrt(ra2) / reach * (1.0 + 1e-9)
+    # cells of r_a/reach, a hair larger so that no neighbour is more than reach cells away.
+    # reach = 2 scans (5 * r_a/2)^3 instead of (3 * r_a)^3, 42 % fewer candidates, but 13
+    # runs of rows per agent instead of 5: it pays only where the occupied cells are
+    # crowded (measured at N = 10 000: reach 1 is 7 % faster at 6 agents per r_a^3,
+    # reach 2 is 10-20 % faster from 19 agents per r_a^3 up)
+    reach = 1
+    cell_m = math.sqrt(ra2) * (1.0 + 1e-9)
     cells, dims, start, order = dense_cells(pos, idx, cell_m, 8 * m_all + 1024)
+    if start.shape[0] > 0 and m_all > CROWDED_CELL * _occupied(start):
+        reach = 2
+        cell_m = math.sqrt(ra2) / reach * (1.0 + 1e-9)
+        cells, dims, start, order = dense_cells(pos, idx, cell_m, 8 * m_all + 1024)
     if start.shape[0] > 0:
         # rows in cell order, so the scan reads memory in sequence
         sp = _gather(pos, unit_h, order)
@@ -384,17 +414,19 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         acc = np.zeros((m_all, 12), dtype=np.int64)
         ny = dims[1]
         nz = dims[2]
-        ranges = np.empty(((2 * reach + 1) ** 2, 2), dtype=np.int64)
+        ranges = np.empty((25, 2), dtype=np.int64)  # (2 * reach + 1)^2 columns at most
         for t in range(m_all):
             i = order[t]
             cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
             z0 = max(cz - reach, 0)
             z1 = min(cz + reach, nz - 1)
             nr = 0
-            for x in range(max(cx - reach, 0), min(cx + reach + 1, dims[0])):
-                for y in range(max(cy - reach, 0), min(cy + reach + 1, ny)):
+            # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen:
+            # the columns before t's (x < cx, or x == cx and y < cy) hold none of them
+            for x in range(cx, min(cx + reach + 1, dims[0])):
+                y0 = cy if x == cx else max(cy - reach, 0)
+                for y in range(y0, min(cy + reach + 1, ny)):
                     base = (x * ny + y) * nz
-                    # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]
                     if s0 < s1:
@@ -625,6 +657,21 @@ def _find(parent, a):
 
 
 @njit(cache=True)
+def _dense_cell_m(lo, hi, cell_m, max_cells):
+    """The smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose dense grid over
+    the bounding box lo..hi fits in max_cells cells; 0 when even that does not fit."""
+    c = cell_m * (1.0 + 1e-9)
+    for _ in range(23):
+        total = 1.0
+        for a in range(3):
+            total *= math.floor((hi[a] - lo[a]) / c) + 2.0
+        if total <= max_cells:
+            return c
+        c *= 1.1
+    return 0.0
+
+
+@njit(cache=True)
 def _pair_grid(pos, idx, cell_m, max_cells):
     """Rows of the agents idx sorted into cells of at least cell_m, for a scan of each pair
     once (see ``neighbour_pairs``): a dense grid of cells no smaller than cell_m (larger when
@@ -632,18 +679,11 @@ def _pair_grid(pos, idx, cell_m, max_cells):
     spatial hash of cell_m. Returns (cells, dims, start, order, mask),
     mask < 0 for the dense grid."""
     lo, hi = _bounds(pos, idx)
-    # the smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose grid over the
-    # bounding box fits in max_cells; a hash when even that does not fit
-    c = cell_m * (1.0 + 1e-9)
-    for _ in range(23):
-        total = 1.0
-        for a in range(3):
-            total *= math.floor((hi[a] - lo[a]) / c) + 2.0
-        if total <= max_cells:
-            cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
-            if start.shape[0] > 0:
-                return cells, dims, start, order, -1
-        c *= 1.1
+    c = _dense_cell_m(lo, hi, cell_m, max_cells)
+    if c > 0.0:
+        cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
+        if start.shape[0] > 0:
+            return cells, dims, start, order, -1
     cells, start, order, mask = build_cells(pos, idx, cell_m * (1.0 + 1e-9))
     return cells, np.zeros(3, dtype=np.int64), start, order, mask
 
@@ -820,35 +860,84 @@ def autonomy_sum(desired, alpha_u, active):
 
 
 @njit(cache=True)
+def _corner_block(p, inv, cell):
+    """The upper index of the 2 cells along one axis nearest to coordinate p (cells of 1/inv,
+    p in cell ``cell``): cell + 1 when p lies in the upper half of its cell, else cell. With
+    cells of at least twice a radius r, everything within r of p lies in those 2 cells."""
+    f = p * inv
+    return cell + 1 if f - math.floor(f) >= 0.5 else cell
+
+
+@njit(cache=True)
 def close_pair_count(pos, idx, radius_m):
-    """Pairs of the agents idx closer than radius_m, each once: a spatial hash of radius_m
-    cells, the 27 cells around each agent looked up by their hash and a bucket's agents kept
-    only if they really are in the cell asked for (so hash collisions neither duplicate nor
-    drop a pair, and no list of distinct buckets is needed). Rows in bucket order, pairs
-    (t, s > t): each pair is seen once, from its smaller row. For radii far below the spacing
-    (the minimum separation) this visits a handful of agents per agent."""
+    """Pairs of the agents idx closer than radius_m, each once.
+
+    Cells of at least 2 radius_m (a hair more): everything within radius_m of an agent lies
+    in the 2x2x2 block of cells around the cell corner nearest to it, and that holds from
+    both sides of a pair, so scanning the block for rows s > t sees each pair once, from
+    its smaller row. A dense grid over the bounding box (cells grown up to 8x when the box
+    would need more than 4 cells per agent; larger cells cost distance checks, more cells
+    cost memory passes), else a spatial hash of 2 radius_m cells in which a bucket's agents
+    count only if they are in the cell asked for (so collisions neither duplicate nor drop
+    a pair). For radii far below the spacing (the minimum separation) this visits a few
+    agents per agent: 0.5 ms at N = 10 000 against 1.1 ms for 27 hashed cells of radius_m.
+    """
     m = idx.shape[0]
     if m < 2:
         return 0
     r2 = radius_m * radius_m
-    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
+    cell_m = 2.0 * radius_m * (1.0 + 1e-6)
+    max_cells = 4 * m + 1024
+    lo, hi = _bounds(pos, idx)
+    c = _dense_cell_m(lo, hi, cell_m, max_cells)
+    dense = c > 0.0
+    mask = 0
+    if dense:
+        cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
+        dense = start.shape[0] > 0
+    if not dense:
+        c = cell_m
+        cells, start, order, mask = build_cells(pos, idx, c)
+        dims = np.zeros(3, dtype=np.int64)
+    inv = 1.0 / c
+    rp = np.empty((m, 3))
+    rc = np.empty((m, 3), dtype=np.int64)
+    for s in range(m):
+        j = order[s]
+        for a in range(3):
+            rp[s, a] = pos[j, a]
+            rc[s, a] = cells[j, a]
     count = 0
     for t in range(m):
-        i = order[t]
-        cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
-        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-        for ox in range(-1, 2):
-            for oy in range(-1, 2):
-                for oz in range(-1, 2):
-                    qx, qy, qz = cx + ox, cy + oy, cz + oz
+        px, py, pz = rp[t, 0], rp[t, 1], rp[t, 2]
+        fx = _corner_block(px, inv, rc[t, 0])
+        fy = _corner_block(py, inv, rc[t, 1])
+        fz = _corner_block(pz, inv, rc[t, 2])
+        if dense:  # rows in cell-key order: the block's two z cells are one run of rows
+            ny = dims[1]
+            nz = dims[2]
+            z0 = max(fz - 1, 0)
+            z1 = min(fz, nz - 1)
+            for x in range(max(fx - 1, 0), min(fx + 1, dims[0])):
+                for y in range(max(fy - 1, 0), min(fy + 1, ny)):
+                    base = (x * ny + y) * nz
+                    for s in range(max(start[base + z0], t + 1), start[base + z1 + 1]):
+                        dx = rp[s, 0] - px
+                        dy = rp[s, 1] - py
+                        dz = rp[s, 2] - pz
+                        if dx * dx + dy * dy + dz * dz < r2:
+                            count += 1
+            continue
+        for qx in range(fx - 1, fx + 1):
+            for qy in range(fy - 1, fy + 1):
+                for qz in range(fz - 1, fz + 1):
                     b = _hash_cell(qx, qy, qz, mask)
                     for s in range(max(start[b], t + 1), start[b + 1]):
-                        j = order[s]
-                        if cells[j, 0] != qx or cells[j, 1] != qy or cells[j, 2] != qz:
+                        if rc[s, 0] != qx or rc[s, 1] != qy or rc[s, 2] != qz:
                             continue
-                        dx = pos[j, 0] - px
-                        dy = pos[j, 1] - py
-                        dz = pos[j, 2] - pz
+                        dx = rp[s, 0] - px
+                        dy = rp[s, 1] - py
+                        dz = rp[s, 2] - pz
                         if dx * dx + dy * dy + dz * dz < r2:
                             count += 1
     return count

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gcs.swarm import centroid, count_groups, milling, nearest_neighbour_distances, polarisation
+from gcs.swarm.metrics import close_pair_count
 
 
 def ring(n=24, radius=5.0, sense=1.0):
@@ -70,3 +73,25 @@ def test_nearest_neighbours_on_the_grid_path_match_brute_force(spread):
         d2[np.arange(d2.shape[0]), np.arange(lo, lo + d2.shape[0])] = np.inf
         brute[lo:lo + 400] = np.sqrt(d2.min(axis=1))
     np.testing.assert_allclose(nearest_neighbour_distances(pos, active), brute, rtol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(0, 150),
+    scale=st.sampled_from([0.2, 2.0, 30.0, 1e5]),  # 1e5: spread out, the hash path
+    lattice=st.sampled_from([0.0, 0.25, 0.5]),  # snap to a grid: agents on cell corners and faces
+    radius=st.floats(0.05, 3.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_close_pair_count_matches_brute_force(n, scale, lattice, radius, seed):
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, 3)) * scale
+    if lattice:
+        pos = np.round(pos / lattice) * lattice
+    if n > 3:
+        pos[1] = pos[0]  # coincident
+        pos[2] = pos[0] + [radius, 0.0, 0.0]  # exactly at the radius: not closer than it
+    active = rng.random(n) < 0.85
+    p = pos[active]
+    d2 = ((p[:, None] - p[None]) ** 2).sum(axis=2)  # the kernel's own test: d^2 < r*r
+    assert close_pair_count(pos, active, radius) == int(np.triu(d2 < radius * radius, 1).sum())

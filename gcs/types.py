@@ -201,6 +201,20 @@ class SwarmState:
         object.__setattr__(self, "heading_ned", head)
         object.__setattr__(self, "active", active)
 
+    @classmethod
+    def unchecked(cls, pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray, t_s: float) -> SwarmState:
+        """A state from arrays that already are what ``__post_init__`` would make: read-only,
+        finite float (N,3) positions, headings exactly as it normalises them (each row divided
+        by its ``np.linalg.norm``), a read-only (N,) bool mask. No copies and no checks: for
+        ``gcs.swarm.step``, whose kernel produces them so (at N = 10 000 the checked path
+        costs 0.3 ms of a 5 ms step)."""
+        state = object.__new__(cls)
+        object.__setattr__(state, "pos_ned", pos_ned)
+        object.__setattr__(state, "heading_ned", heading_ned)
+        object.__setattr__(state, "active", active)
+        object.__setattr__(state, "t_s", float(t_s))
+        return state
+
     @property
     def n(self) -> int:
         return int(self.pos_ned.shape[0])

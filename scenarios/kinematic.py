@@ -107,7 +107,8 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
             engaged = (pair.left.active_weight > 0, pair.right.active_weight > 0)
             recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active,
                             u_mean, tuning.alpha, engaged,
-                            autonomy_share=swarm.autonomy_share(result.desired_ned, result.alpha_u_ned, state.active))
+                            autonomy_share=swarm.autonomy_share(
+                                result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active))
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
     finally:

@@ -112,6 +112,22 @@ def _arithmetic_mean_yaw_deg(angles_rad: np.ndarray) -> float:
     return float(deg.mean())
 
 
+def _heading_arithmetic_mean_yaw_deg(heading_ned: np.ndarray, active: np.ndarray) -> float:
+    """``_arithmetic_mean_yaw_deg`` of the active headings' yaw atan2(v_e, v_n), which already
+    lies in [-180, 180] deg: only -180 is wrapped, without the sin/cos round trip (a third of
+    the recorder's own time per tick at N = 10 000)."""
+    h = np.asarray(heading_ned, dtype=float)
+    if not active.all():
+        h = h[active]
+    deg = np.degrees(np.arctan2(h[:, 1], h[:, 0]))
+    if not np.isfinite(deg).all():
+        deg = deg[np.isfinite(deg)]
+    if deg.size == 0:
+        return float("nan")
+    deg[deg <= -180.0] += 360.0
+    return float(deg.mean())
+
+
 def canyon_progress(pos_ned: np.ndarray, wall: Wall) -> np.ndarray:
     """(N,) int: -1 before the wall, 0 in its slab, +1 beyond it (north of its far face)."""
     north = pos_ned[:, 0]
@@ -195,8 +211,7 @@ class MetricsRecorder:
         else:
             roll = pitch = float("nan")
             yaw = float(np.degrees(order.yaw_mean_rad))
-            h = np.asarray(heading_ned, dtype=float)[act]
-            yaw_arith = _arithmetic_mean_yaw_deg(np.arctan2(h[:, 1], h[:, 0]))
+            yaw_arith = _heading_arithmetic_mean_yaw_deg(heading_ned, act)
         influenced = bool(alpha > 0 and (engaged[0] or engaged[1]))
         self.rows.append((
             t_s, p_group, m_group, *centre, *np.asarray(u_mean_ned, dtype=float), alpha, int(act.sum()),

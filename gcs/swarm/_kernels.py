@@ -553,6 +553,24 @@ def turn(head, desired, active, max_turn, noise, noise_sd, noise_first, out):
         out[i, 2] = nz / n
 
 
+@njit(cache=True)
+def move(pos, head, active, step_m, new_head, new_pos):
+    """The end of a step, in place of numpy passes: new_pos = pos + (step_m * head) * active
+    and new_head = head / |head| per row, with the operations (and so the bits) of
+    ``pos + step_m * head * active[:, None]`` and of ``SwarmState``'s normalisation
+    (``h / np.linalg.norm(h, axis=1)[:, None]``, whose norm sums x^2 + y^2 + z^2 in order)."""
+    for i in range(head.shape[0]):
+        a = 1.0 if active[i] else 0.0
+        x, y, z = head[i, 0], head[i, 1], head[i, 2]
+        new_pos[i, 0] = pos[i, 0] + (step_m * x) * a
+        new_pos[i, 1] = pos[i, 1] + (step_m * y) * a
+        new_pos[i, 2] = pos[i, 2] + (step_m * z) * a
+        n = math.sqrt(x * x + y * y + z * z)
+        new_head[i, 0] = x / n
+        new_head[i, 1] = y / n
+        new_head[i, 2] = z / n
+
+
 # ----------------------------------------------------------------------------- metrics
 
 

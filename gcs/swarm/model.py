@@ -141,9 +141,10 @@ def step(
     Inactive agents keep position and heading. With alpha == 0 or u None, d' is d itself, so
     the result is bit-identical to a run without influence.
     """
-    pos = state.pos_ned
-    head = state.heading_ned
-    act = state.active
+    # one writable copy of each (the state's arrays are read-only; the kernels take one kind)
+    pos = _f64(state.pos_ned)
+    head = _f64(state.heading_ned)
+    act = _mask(state.active, pos.shape[0])
     desired = couzin_directions(pos, head, act, params)
     if u_ned is not None and alpha != 0.0:
         u = np.asarray(u_ned, dtype=np.float64)
@@ -156,9 +157,12 @@ def step(
         influenced = desired
     turn_m = turn_range_m(params.speed_m_s, params.turn_rate_deg_s)
     steered = avoid_obstacles(pos, head, influenced, env, act, turn_m=turn_m)
-    new_head = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act, params.noise_order)
-    new_pos = pos + (params.speed_m_s * params.tau_s) * new_head * act[:, None]
-    for a in (desired, steered, alpha_u):
+    turned = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act, params.noise_order)
+    # pos + speed*tau*heading' and SwarmState's normalisation of heading', bit for bit, in one pass
+    new_pos = np.empty_like(pos)
+    new_head = np.empty_like(pos)
+    _kernels.move(pos, turned, act, params.speed_m_s * params.tau_s, new_head, new_pos)
+    for a in (desired, steered, alpha_u, new_pos, new_head):
         a.setflags(write=False)
-    new_state = SwarmState(new_pos, new_head, act, state.t_s + params.tau_s)
+    new_state = SwarmState.unchecked(new_pos, new_head, state.active, state.t_s + params.tau_s)
     return StepResult(new_state, desired, steered, alpha_u)

@@ -183,3 +183,22 @@ def test_the_numpy_reference_turns_as_the_kernel_does(order):
     ours = turn_toward(h, d, p.max_turn_rad, p.noise_sd_rad, np.random.default_rng(9), noise_order=order)
     ref = turn_numpy(h, d, p, np.random.default_rng(9))
     np.testing.assert_allclose(ours, ref, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 60), seed=st.integers(0, 2**32 - 1), sd=st.sampled_from([0.0, 0.3]))
+def test_step_state_is_what_the_checked_constructor_makes_bit_for_bit(n, seed, sd):
+    # step builds its state unchecked: its pos and normalised headings must be exactly those of
+    # pos + speed*tau*heading' and SwarmState(...), the numpy way
+    rng = np.random.default_rng(seed)
+    state = SwarmState(rng.normal(size=(n, 3)) * 3, rng.normal(size=(n, 3)), rng.random(n) < 0.8)
+    params = CouzinParams(noise_sd_rad=sd)
+    r = step(state, params, Environment(), np.random.default_rng(seed))
+    turned = turn_toward(state.heading_ned, r.steered_ned, params.max_turn_rad, sd, np.random.default_rng(seed),
+                         state.active, params.noise_order)
+    want = SwarmState(state.pos_ned + (params.speed_m_s * params.tau_s) * turned * state.active[:, None], turned,
+                      state.active, state.t_s + params.tau_s)
+    for name in ("pos_ned", "heading_ned", "active"):
+        got = getattr(r.state, name)
+        assert np.array_equal(got, getattr(want, name)) and not got.flags.writeable
+    assert r.state.t_s == want.t_s

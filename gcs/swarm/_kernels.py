@@ -742,12 +742,12 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
         cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
         nr = 0
         if mask < 0:  # dense grid, rows in cell-key order: rows > t are the pairs not yet seen
-            ny = dims[1]
+            ny = dims[1]  # (and the columns before t's, x < cx or x == cx and y < cy, hold none)
             nz = dims[2]
             z0 = max(cz - 1, 0)
             z1 = min(cz + 1, nz - 1)
-            for x in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-                for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for x in range(cx, min(cx + 2, dims[0])):
+                for y in range(cy if x == cx else max(cy - 1, 0), min(cy + 2, ny)):
                     base = (x * ny + y) * nz
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]

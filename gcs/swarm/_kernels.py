@@ -160,7 +160,8 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     Agent t's own sums stay in registers until the end of its scan; whether a side sees the
     other is a 0/1 factor rather than a branch (it depends on the slow 1/sqrt, and a branch
     on it stalls the scan when mispredicted; 15 % faster at N = 10 000). No division by
-    zero can happen (d2 > 0), so the numpy error model only drops the check.
+    zero can happen (d2 > 0), so the numpy error model only drops the check. The ranges are
+    uint64: an unsigned row index needs no negative-index wraparound on every load (9 %).
     """
     px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
     hx, hy, hz = sp[t, 3], sp[t, 4], sp[t, 5]
@@ -332,10 +333,10 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     sp = _gather(pos, unit_h, idx)
     qh = _quantise(sp)
     acc = np.zeros((m, 12), dtype=np.int64)
-    ranges = np.empty((1, 2), dtype=np.int64)
+    ranges = np.empty((1, 2), dtype=np.uint64)
     for t in range(m):
-        ranges[0, 0] = t + 1
-        ranges[0, 1] = m
+        ranges[0, 0] = np.uint64(t + 1)
+        ranges[0, 1] = np.uint64(m)
         _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
     _finish_all(idx, acc, unit_h, include_self, normalise, out)
 
@@ -414,7 +415,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         acc = np.zeros((m_all, 12), dtype=np.int64)
         ny = dims[1]
         nz = dims[2]
-        ranges = np.empty((25, 2), dtype=np.int64)  # (2 * reach + 1)^2 columns at most
+        ranges = np.empty((25, 2), dtype=np.uint64)  # (2 * reach + 1)^2 columns at most
         for t in range(m_all):
             i = order[t]
             cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
@@ -430,8 +431,8 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]
                     if s0 < s1:
-                        ranges[nr, 0] = s0
-                        ranges[nr, 1] = s1
+                        ranges[nr, 0] = np.uint64(s0)
+                        ranges[nr, 1] = np.uint64(s1)
                         nr += 1
             _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
         _finish_all(order, acc, unit_h, include_self, normalise, out)
@@ -445,7 +446,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     qh = _quantise(sp)
     acc = np.zeros((m_all, 12), dtype=np.int64)
     buckets = np.empty(27, dtype=np.int64)
-    ranges = np.empty((27, 2), dtype=np.int64)
+    ranges = np.empty((27, 2), dtype=np.uint64)
     for t in range(m_all):
         i = horder[t]
         nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
@@ -454,8 +455,8 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
             b = buckets[q]
             s0 = max(hstart[b], t + 1)
             if s0 < hstart[b + 1]:
-                ranges[nr, 0] = s0
-                ranges[nr, 1] = hstart[b + 1]
+                ranges[nr, 0] = np.uint64(s0)
+                ranges[nr, 1] = np.uint64(hstart[b + 1])
                 nr += 1
         _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
     _finish_all(horder, acc, unit_h, include_self, normalise, out)
@@ -734,7 +735,7 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
         sp[t, 0] = pos[j, 0]
         sp[t, 1] = pos[j, 1]
         sp[t, 2] = pos[j, 2]
-    ranges = np.empty((27, 2), dtype=np.int64)
+    ranges = np.empty((27, 2), dtype=np.uint64)
     buckets = np.empty(27, dtype=np.int64)
     close = 0
     for t in range(m):
@@ -752,8 +753,8 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]
                     if s0 < s1:
-                        ranges[nr, 0] = s0
-                        ranges[nr, 1] = s1
+                        ranges[nr, 0] = np.uint64(s0)
+                        ranges[nr, 1] = np.uint64(s1)
                         nr += 1
         else:  # hash: rows in bucket order, a bucket is a contiguous run
             nbk = _near_buckets(cx, cy, cz, mask, buckets)
@@ -761,8 +762,8 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
                 b = buckets[q]
                 s0 = max(start[b], t + 1)
                 if s0 < start[b + 1]:
-                    ranges[nr, 0] = s0
-                    ranges[nr, 1] = start[b + 1]
+                    ranges[nr, 0] = np.uint64(s0)
+                    ranges[nr, 1] = np.uint64(start[b + 1])
                     nr += 1
         kt = rows[t]
         px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]

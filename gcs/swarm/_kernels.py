@@ -895,18 +895,19 @@ def close_pair_count(pos, idx, radius_m):
     in the 2x2x2 block of cells around the cell corner nearest to it, and that holds from
     both sides of a pair, so scanning the block for rows s > t sees each pair once, from
     its smaller row. A dense grid over the bounding box (cells grown up to 8x when the box
-    would need more than 4 cells per agent; larger cells cost distance checks, more cells
-    cost memory passes), else a spatial hash of 2 radius_m cells in which a bucket's agents
+    would need more than 8 cells per agent; larger cells cost distance checks, more cells
+    cost memory passes: 2 or 16 per agent are twice as slow at N = 10 000), else a spatial
+    hash of 2 radius_m cells in which a bucket's agents
     count only if they are in the cell asked for (so collisions neither duplicate nor drop
     a pair). For radii far below the spacing (the minimum separation) this visits a few
-    agents per agent: 0.5 ms at N = 10 000 against 1.1 ms for 27 hashed cells of radius_m.
+    agents per agent: 0.53 ms at N = 10 000 against 1.1 ms for 27 hashed cells of radius_m.
     """
     m = idx.shape[0]
     if m < 2:
         return 0
     r2 = radius_m * radius_m
     cell_m = 2.0 * radius_m * (1.0 + 1e-6)
-    max_cells = 4 * m + 1024
+    max_cells = 8 * m + 1024
     lo, hi = _bounds(pos, idx)
     c = _dense_cell_m(lo, hi, cell_m, max_cells)
     dense = c > 0.0

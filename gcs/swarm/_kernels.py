@@ -136,6 +136,12 @@ def _near_buckets(cx: int, cy: int, cz: int, mask: int, buckets: np.ndarray) -> 
 
 _FIX = float(2**40)
 CROWDED_CELL = 12  # mean agents per occupied r_a cell above which the cell list uses r_a/2 cells
+# the cell list's dense grid may have this many cells per agent over the bounding box before the
+# spatial hash takes over: a swarm split into groups that fly apart keeps the grid (at N = 10 000
+# after 300 steps of the benchmark, a 210 m box: 4.7 ms on the grid against 7.0 ms hashed, whose
+# 27 buckets per agent cannot skip the columns before t's); zeroing and summing the empty cells
+# costs a few cycles per cell
+DENSE_CELLS_PER_AGENT = 32
 
 
 @njit(cache=True)
@@ -402,12 +408,13 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     # crowded (measured at N = 10 000: reach 1 is 7 % faster at 6 agents per r_a^3,
     # reach 2 is 10-20 % faster from 19 agents per r_a^3 up)
     reach = 1
-    cell_m = math.sqrt(ra2) * (1.0 + 1e-9)
-    cells, dims, start, order = dense_cells(pos, idx, cell_m, 8 * m_all + 1024)
+    max_cells = DENSE_CELLS_PER_AGENT * m_all + 1024
+    cells, dims, start, order = dense_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9), max_cells)
     if start.shape[0] > 0 and m_all > CROWDED_CELL * _occupied(start):
-        reach = 2
-        cell_m = math.sqrt(ra2) / reach * (1.0 + 1e-9)
-        cells, dims, start, order = dense_cells(pos, idx, cell_m, 8 * m_all + 1024)
+        cells2, dims2, start2, order2 = dense_cells(pos, idx, math.sqrt(ra2) / 2.0 * (1.0 + 1e-9), max_cells)
+        if start2.shape[0] > 0:
+            reach = 2
+            cells, dims, start, order = cells2, dims2, start2, order2
     if start.shape[0] > 0:
         # rows in cell order, so the scan reads memory in sequence
         sp = _gather(pos, unit_h, order)

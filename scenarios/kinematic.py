@@ -93,8 +93,13 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
     try:
         u = np.zeros((state.n, 3))
         pair = ControllerPair.idle(0.0)
-        recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, u.mean(axis=0), tuning.alpha)
         u_mean = np.zeros(3)
+        # A state is recorded once the step from it has run: that step's neighbour scan counts
+        # the state's close pairs (the safety events) on the way, so the recorder need not
+        # (0.9 ms of a 7 ms tick at N = 10 000). What the state's row says about the step that
+        # produced it (influence, hands, autonomy) waits in ``made_by``; the last state counts
+        # its own pairs.
+        made_by = (u.mean(axis=0), (False, False), 1.0)
         for k in range(steps):
             if operator is not None:
                 vel = state.vel_ned(params.speed_m_s)
@@ -103,14 +108,16 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
                 u = influence_field(state.pos_ned, vel, pair, tuning)
                 u_mean = u[state.active].mean(axis=0)
             result = swarm.step(state, params, env, rng, u_ned=u if operator is not None else None, alpha=tuning.alpha)
+            recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
+                            made_by[1], autonomy_share=made_by[2], close_pairs=result.close_pairs_before)
             state = result.state
             engaged = (pair.left.active_weight > 0, pair.right.active_weight > 0)
-            recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active,
-                            u_mean, tuning.alpha, engaged,
-                            autonomy_share=swarm.autonomy_share(
-                                result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active))
+            made_by = (u_mean, engaged, swarm.autonomy_share(
+                result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active))
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
+        recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
+                        made_by[1], autonomy_share=made_by[2])
     finally:
         if operator is not None:
             operator.close()

@@ -176,11 +176,15 @@ class MetricsRecorder:
 
     def record(self, t_s: float, pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray,
                u_mean_ned: np.ndarray, alpha: float, engaged: tuple[bool, bool] = (False, False),
-               attitude_rpy_rad: np.ndarray | None = None, autonomy_share: float = 1.0) -> None:
+               attitude_rpy_rad: np.ndarray | None = None, autonomy_share: float = 1.0,
+               close_pairs: int | None = None) -> None:
         """One tick. ``attitude_rpy_rad`` (N,3): the vehicles' own roll, pitch, yaw (sitl backend);
         without it the yaw is the heading's and roll and pitch are unknown (NaN).
         ``autonomy_share``: ``gcs.swarm.autonomy_share`` of the step that produced this tick.
-        The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``)."""
+        The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``).
+        ``close_pairs``: the pairs closer than the environment's minimum separation in these
+        positions when the caller has them (``StepResult.close_pairs_before`` of the step that
+        starts from them); None counts them here."""
         act = np.asarray(active, dtype=bool)
         tick = len(self.rows)
         order = swarm.order_parameters(pos_ned, heading_ned, act)
@@ -199,8 +203,8 @@ class MetricsRecorder:
             lo = stats.local_order[np.isfinite(stats.local_order)]
             local = float(lo.mean()) if lo.size else float("nan")
             n_groups = float(stats.n_groups)
-        inside, close_pairs = swarm.safety_events(pos_ned, act, self.environment)
-        self.safety_total += int(inside) + int(close_pairs)
+        inside, pairs = swarm.safety_events(pos_ned, act, self.environment, count_pairs=close_pairs is None)
+        self.safety_total += int(inside) + int(pairs if close_pairs is None else close_pairs)
         if self._first_centroid is None:
             self._first_centroid = centre.copy()
         self._canyon(t_s, pos_ned, act, centre)

@@ -155,7 +155,7 @@ def _occupied(start):
 
 
 @njit(cache=True, error_model="numpy")
-def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
+def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all, close2):
     """Add the pairs (t, s), s in the row ranges [ranges[k, 0], ranges[k, 1]), k < n_ranges,
     of rows of sp (position, unit heading) to the zone sums acc of both agents; qh holds
     the rows' unit headings in fixed point (``_quantise``), converted once per step.
@@ -168,19 +168,25 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     on it stalls the scan when mispredicted; 15 % faster at N = 10 000). No division by
     zero can happen (d2 > 0), so the numpy error model only drops the check. The ranges are
     uint64: an unsigned row index needs no negative-index wraparound on every load (9 %).
+    Returns how many of the pairs are closer than sqrt(close2) (coincident ones included;
+    close2 <= ra2), the safety count the scan gets for one comparison per pair in range.
     """
     px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
     hx, hy, hz = sp[t, 3], sp[t, 4], sp[t, 5]
     qhx, qhy, qhz = qh[t, 0], qh[t, 1], qh[t, 2]
     n_r = n_o = n_a = 0
     rx = ry = rz = ox = oy = oz = ax = ay = az = 0
+    close = 0
     for k in range(n_ranges):
         for s in range(ranges[k, 0], ranges[k, 1]):
             dx = sp[s, 0] - px
             dy = sp[s, 1] - py
             dz = sp[s, 2] - pz
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= ra2 or d2 == 0.0:  # out of range, or coincident (no direction)
+            if d2 >= ra2:  # out of range
+                continue
+            close += d2 < close2
+            if d2 == 0.0:  # coincident: no direction
                 continue
             inv = 1.0 / math.sqrt(d2)
             ux = dx * inv
@@ -230,6 +236,7 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     acc[t, 9] += ax
     acc[t, 10] += ay
     acc[t, 11] += az
+    return close
 
 
 @njit(cache=True)
@@ -330,7 +337,7 @@ def _finish_all(order, acc, unit_h, include_self, normalise, out):
 
 
 @njit(cache=True)
-def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
+def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -340,11 +347,13 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     qh = _quantise(sp)
     acc = np.zeros((m, 12), dtype=np.int64)
     ranges = np.empty((1, 2), dtype=np.uint64)
+    close = 0
     for t in range(m):
         ranges[0, 0] = np.uint64(t + 1)
         ranges[0, 1] = np.uint64(m)
-        _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
+        close += _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all, close2)
     _finish_all(idx, acc, unit_h, include_self, normalise, out)
+    return close
 
 
 @njit(cache=True)
@@ -394,14 +403,15 @@ def dense_cells(pos, idx, cell_m, max_cells):
 
 
 @njit(cache=True)
-def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
+def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
     idx = np.flatnonzero(active)
     m_all = idx.shape[0]
+    close = 0
     if m_all == 0:
-        return
+        return close
     # cells of r_a/reach, a hair larger so that no neighbour is more than reach cells away.
     # reach = 2 scans (5 * r_a/2)^3 instead of (3 * r_a)^3, 42 % fewer candidates, but 13
     # runs of rows per agent instead of 5: it pays only where the occupied cells are
@@ -441,9 +451,9 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                         ranges[nr, 0] = np.uint64(s0)
                         ranges[nr, 1] = np.uint64(s1)
                         nr += 1
-            _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+            close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
         _finish_all(order, acc, unit_h, include_self, normalise, out)
-        return
+        return close
     # a sparse, spread-out swarm: a spatial hash instead of a dense grid (rows in index order)
     cells, hstart, horder, mask = build_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9))
     # rows sorted by bucket: a bucket is a contiguous run of rows, and the pair (t, s) is
@@ -465,8 +475,9 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
                 ranges[nr, 0] = np.uint64(s0)
                 ranges[nr, 1] = np.uint64(hstart[b + 1])
                 nr += 1
-        _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+        close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
     _finish_all(horder, acc, unit_h, include_self, normalise, out)
+    return close
 
 
 # ----------------------------------------------------------------------------- turning

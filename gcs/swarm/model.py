@@ -48,26 +48,33 @@ def couzin_directions(
     ``fov_deg``) are not seen, in any zone. Inactive agents are neither seen nor updated:
     their row is their own (unit) heading. ``method`` only changes the neighbour search.
     """
+    return _directions(pos_ned, heading_ned, active, params, method, 0.0)[0]
+
+
+def _directions(pos_ned, heading_ned, active, params: CouzinParams, method: str,
+                close_m: float) -> tuple[np.ndarray, int]:
+    """``couzin_directions`` and the number of active pairs closer than close_m (<= r_a),
+    which the neighbour scan counts on the way."""
     pos = _f64(pos_ned)
     head = _f64(heading_ned)
     n = pos.shape[0]
     act = _mask(active, n)
     out = np.empty((n, 3))
     if n == 0:
-        return out
+        return out, 0
     if method == "auto":
         method = "allpairs" if n <= ALLPAIRS_MAX_N or int(act.sum()) <= ALLPAIRS_MAX_N else "celllist"
     see_all = params.fov_deg >= 360.0
     cos_half = math.cos(math.radians(params.fov_deg) / 2.0)
     args = (pos, head, act, params.r_r**2, params.r_o**2, params.r_a**2, cos_half, see_all,
-            bool(params.include_self_in_orientation), bool(params.normalise_desired), out)
+            bool(params.include_self_in_orientation), bool(params.normalise_desired), float(close_m) * float(close_m), out)
     if method == "allpairs":
-        _kernels.couzin_allpairs(*args)
+        close = _kernels.couzin_allpairs(*args)
     elif method == "celllist":
-        _kernels.couzin_celllist(*args)
+        close = _kernels.couzin_celllist(*args)
     else:
         raise ValueError(f"couzin_directions method must be one of {_METHODS}, got {method!r}")
-    return out
+    return out, int(close)
 
 
 def turn_toward(
@@ -123,6 +130,10 @@ class StepResult:
     desired_ned: np.ndarray  # (N,3) d_i from the social rules alone
     steered_ned: np.ndarray  # (N,3) unit, after influence and obstacle avoidance
     alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as added to d_i (zeros without influence)
+    # pairs of active agents closer than env.min_separation_m in the state stepped *from*, as
+    # ``safety_events`` counts them, found by the neighbour scan; None when the separation is
+    # beyond r_a (the scan does not reach it)
+    close_pairs_before: int | None = None
 
 
 def step(
@@ -139,13 +150,17 @@ def step(
     the turning room the agents need (``turn_range_m``) so that they react in time;
     heading' = turn_toward(heading, d''); pos' = pos + speed*tau*heading'; t += tau.
     Inactive agents keep position and heading. With alpha == 0 or u None, d' is d itself, so
-    the result is bit-identical to a run without influence.
+    the result is bit-identical to a run without influence. The neighbour scan also counts the
+    pairs closer than ``env.min_separation_m`` in ``state`` (``close_pairs_before``), which a
+    recorder can take instead of counting them again.
     """
     # one writable copy of each (the state's arrays are read-only; the kernels take one kind)
     pos = _f64(state.pos_ned)
     head = _f64(state.heading_ned)
     act = _mask(state.active, pos.shape[0])
-    desired = couzin_directions(pos, head, act, params)
+    sep_m = float(env.min_separation_m)
+    counted = 0.0 <= sep_m <= params.r_a  # the neighbour scan reaches every such pair
+    desired, close_pairs = _directions(pos, head, act, params, "auto", sep_m if counted else 0.0)
     if u_ned is not None and alpha != 0.0:
         u = np.asarray(u_ned, dtype=np.float64)
         if u.shape != pos.shape:
@@ -165,4 +180,4 @@ def step(
     for a in (desired, steered, alpha_u, new_pos, new_head):
         a.setflags(write=False)
     new_state = SwarmState.unchecked(new_pos, new_head, state.active, state.t_s + params.tau_s)
-    return StepResult(new_state, desired, steered, alpha_u)
+    return StepResult(new_state, desired, steered, alpha_u, close_pairs if counted else None)

@@ -110,15 +110,18 @@ def avoid_obstacles(
     return out
 
 
-def safety_events(pos_ned: np.ndarray, active: np.ndarray | None, env: Environment) -> tuple[int, int]:
+def safety_events(pos_ned: np.ndarray, active: np.ndarray | None, env: Environment,
+                  count_pairs: bool = True) -> tuple[int, int]:
     """(agents inside a wall, below the ground, above the ceiling or outside the fence;
-    pairs of agents closer than ``env.min_separation_m``), active agents only."""
+    pairs of agents closer than ``env.min_separation_m``), active agents only. With
+    ``count_pairs`` False the pairs are not counted (0): for a caller that has them already
+    (``StepResult.close_pairs_before``)."""
     pos = _kernels.as_f64(pos_ned)
     n = pos.shape[0]
     act = _kernels.as_bool(active, n)
     _, hard, boxes = environment_tables(env)
     inside = int(_obstacle_kernels.inside_count(pos, act, hard, boxes))
     pairs = 0
-    if env.min_separation_m > 0 and n > 1:
+    if count_pairs and env.min_separation_m > 0 and n > 1:
         pairs = close_pair_count(pos, act, float(env.min_separation_m))
     return inside, int(pairs)

@@ -202,3 +202,22 @@ def test_step_state_is_what_the_checked_constructor_makes_bit_for_bit(n, seed, s
         got = getattr(r.state, name)
         assert np.array_equal(got, getattr(want, name)) and not got.flags.writeable
     assert r.state.t_s == want.t_s
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(0, 400), scale=st.sampled_from([0.3, 3.0, 30.0, 3000.0]),  # 3000: the hash path
+       sep=st.sampled_from([0.0, 0.5, 2.0, 16.9, 40.0]), seed=st.integers(0, 2**32 - 1))
+def test_the_step_counts_the_close_pairs_of_the_state_it_starts_from(n, scale, sep, seed):
+    from gcs.swarm import safety_events
+
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, 3)) * scale
+    if n > 3:
+        pos[1] = pos[0]  # coincident: a close pair though no direction
+    state = SwarmState(pos, rng.normal(size=(n, 3)), rng.random(n) < 0.85)
+    params, env = CouzinParams(), Environment(min_separation_m=sep)  # r_a = 17 m
+    r = step(state, params, env, rng)
+    if sep > params.r_a:  # beyond what the neighbour scan sees
+        assert r.close_pairs_before is None
+    else:
+        assert r.close_pairs_before == safety_events(state.pos_ned, state.active, env)[1]

@@ -831,6 +831,7 @@ def order_sums(pos, head, active, out):
     sx = sy = sz = 0.0
     cx = cy = cz = 0.0
     yc = ys = 0.0
+    unit = np.zeros((pos.shape[0], 3))  # v_i, kept for the second pass (zero rows stay zero)
     for i in range(pos.shape[0]):
         if not active[i]:
             continue
@@ -840,9 +841,12 @@ def order_sums(pos, head, active, out):
         cz += pos[i, 2]
         h = _norm3(head[i, 0], head[i, 1], head[i, 2])
         if h > 0.0:
-            sx += head[i, 0] / h
-            sy += head[i, 1] / h
-            sz += head[i, 2] / h
+            unit[i, 0] = head[i, 0] / h
+            unit[i, 1] = head[i, 1] / h
+            unit[i, 2] = head[i, 2] / h
+            sx += unit[i, 0]
+            sy += unit[i, 1]
+            sz += unit[i, 2]
         hh = math.sqrt(head[i, 0] * head[i, 0] + head[i, 1] * head[i, 1])
         if hh > 0.0:  # cos and sin of atan2(v_e, v_n)
             yc += head[i, 0] / hh
@@ -863,12 +867,11 @@ def order_sums(pos, head, active, out):
             continue
         rx, ry, rz = pos[i, 0] - cx, pos[i, 1] - cy, pos[i, 2] - cz
         r = _norm3(rx, ry, rz)
-        h = _norm3(head[i, 0], head[i, 1], head[i, 2])
-        if r > 0.0 and h > 0.0:
+        vx, vy, vz = unit[i, 0], unit[i, 1], unit[i, 2]
+        if r > 0.0 and (vx != 0.0 or vy != 0.0 or vz != 0.0):
             rx /= r
             ry /= r
             rz /= r
-            vx, vy, vz = head[i, 0] / h, head[i, 1] / h, head[i, 2] / h
             mx += ry * vz - rz * vy
             my += rz * vx - rx * vz
             mz += rx * vy - ry * vx

@@ -136,6 +136,7 @@ def _near_buckets(cx: int, cy: int, cz: int, mask: int, buckets: np.ndarray) -> 
 
 _FIX = float(2**40)
 CROWDED_CELL = 12  # mean agents per occupied r_a cell above which the cell list uses r_a/2 cells
+Z_SLICES = 4  # the cell list's r_a columns are cut into this many slices per r_a down
 # the cell list's dense grid may have this many cells per agent over the bounding box before the
 # spatial hash takes over: a swarm split into groups that fly apart keeps the grid (at N = 10 000
 # after 300 steps of the benchmark, a 210 m box: 4.7 ms on the grid against 7.0 ms hashed, whose
@@ -361,16 +362,22 @@ def dense_cells(pos, idx, cell_m, max_cells):
     """Agents idx sorted into a dense grid of cubic cells, or an empty grid if it would need
     more than max_cells cells (the caller then uses the hash). Returns
     (cell coords (N,3), dims (3,), start (C+1,), order (len(idx),)), stable in index order."""
+    return dense_cells_xyz(pos, idx, cell_m, cell_m, max_cells)
+
+
+@njit(cache=True)
+def dense_cells_xyz(pos, idx, cell_xy_m, cell_z_m, max_cells):
+    """``dense_cells`` with cells of cell_xy_m across (north, east) and cell_z_m down."""
     n_all = pos.shape[0]
     m = idx.shape[0]
-    inv = 1.0 / cell_m
+    inv = np.array([1.0 / cell_xy_m, 1.0 / cell_xy_m, 1.0 / cell_z_m])
     cells = np.zeros((n_all, 3), dtype=np.int64)
     lo = np.full(3, np.iinfo(np.int64).max, dtype=np.int64)
     hi = np.full(3, np.iinfo(np.int64).min, dtype=np.int64)
     for k in range(m):
         i = idx[k]
         for a in range(3):
-            c = int(math.floor(pos[i, a] * inv))
+            c = int(math.floor(pos[i, a] * inv[a]))
             cells[i, a] = c
             if c < lo[a]:
                 lo[a] = c
@@ -412,18 +419,25 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     close = 0
     if m_all == 0:
         return close
-    # cells of r_a/reach, a hair larger so that no neighbour is more than reach cells away.
-    # reach = 2 scans (5 * r_a/2)^3 instead of (3 * r_a)^3, 42 % fewer candidates, but 13
-    # runs of rows per agent instead of 5: it pays only where the occupied cells are
-    # crowded (measured at N = 10 000: reach 1 is 7 % faster at 6 agents per r_a^3,
-    # reach 2 is 10-20 % faster from 19 agents per r_a^3 up)
+    # Cells a hair larger than r_a/reach across and r_a/zreach down, so that no neighbour is
+    # more than reach (zreach) cells away. Columns of r_a in (north, east) cut in slices of
+    # r_a/Z_SLICES down scan 3 x 3 x (2 + 1/Z_SLICES) r_a^3 in 5 runs of rows per agent; cubes
+    # of r_a/2, 2.5^3 r_a^3, 42 % fewer candidates than r_a cubes but in 13 runs, which pays
+    # only where the occupied cells are crowded (measured at N = 10 000: r_a columns 7 %
+    # faster at 6 agents per r_a^3, slices of them 3 % more; r_a/2 cubes 10-20 % faster from
+    # 19 agents per r_a^3 up)
+    ra = math.sqrt(ra2) * (1.0 + 1e-9)
     reach = 1
+    zreach = Z_SLICES
     max_cells = DENSE_CELLS_PER_AGENT * m_all + 1024
-    cells, dims, start, order = dense_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9), max_cells)
-    if start.shape[0] > 0 and m_all > CROWDED_CELL * _occupied(start):
-        cells2, dims2, start2, order2 = dense_cells(pos, idx, math.sqrt(ra2) / 2.0 * (1.0 + 1e-9), max_cells)
+    cells, dims, start, order = dense_cells_xyz(pos, idx, ra, ra / Z_SLICES, max_cells)
+    if start.shape[0] == 0:  # too many slices: whole r_a cubes
+        zreach = 1
+        cells, dims, start, order = dense_cells(pos, idx, ra, max_cells)
+    if start.shape[0] > 0 and m_all * zreach > CROWDED_CELL * _occupied(start):
+        cells2, dims2, start2, order2 = dense_cells(pos, idx, ra / 2.0, max_cells)
         if start2.shape[0] > 0:
-            reach = 2
+            reach = zreach = 2
             cells, dims, start, order = cells2, dims2, start2, order2
     if start.shape[0] > 0:
         # rows in cell order, so the scan reads memory in sequence
@@ -436,8 +450,8 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         for t in range(m_all):
             i = order[t]
             cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
-            z0 = max(cz - reach, 0)
-            z1 = min(cz + reach, nz - 1)
+            z0 = max(cz - zreach, 0)
+            z1 = min(cz + zreach, nz - 1)
             nr = 0
             # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen:
             # the columns before t's (x < cx, or x == cx and y < cy) hold none of them

@@ -837,6 +837,27 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
 
 
 @njit(cache=True)
+def local_order_rows(acc, cnt, head, idx, out):
+    """out[k] = |acc[k] + v| / (1 + cnt[k]), v the unit heading of agent idx[k] (zero for a zero
+    row), NaN where cnt[k] == 0: the numpy expression of ``metrics._local`` operation for
+    operation (norms summed x^2 + y^2 + z^2 in order), in one pass."""
+    for k in range(idx.shape[0]):
+        i = idx[k]
+        x, y, z = head[i, 0], head[i, 1], head[i, 2]
+        n = math.sqrt(x * x + y * y + z * z)
+        if n > 0.0:
+            x /= n
+            y /= n
+            z /= n
+        else:
+            x = y = z = 0.0
+        x += acc[k, 0]
+        y += acc[k, 1]
+        z += acc[k, 2]
+        out[k] = math.sqrt(x * x + y * y + z * z) / (1.0 + cnt[k]) if cnt[k] != 0 else np.nan
+
+
+@njit(cache=True)
 def order_sums(pos, head, active, out):
     """out = (n, |sum v_i|, |sum r_ic x v_i|, centroid n/e/d, sum cos yaw_i, sum sin yaw_i) over
     the active agents, v_i the unit headings (zero rows count as zero), r_ic the unit vector

@@ -112,6 +112,22 @@ def _arithmetic_mean_yaw_deg(angles_rad: np.ndarray) -> float:
     return float(deg.mean())
 
 
+def _heading_arithmetic_mean_yaw_deg(heading_ned: np.ndarray, active: np.ndarray) -> float:
+    """``_arithmetic_mean_yaw_deg`` of the active headings' yaw atan2(v_e, v_n), which already
+    lies in [-180, 180] deg: only -180 is wrapped, without the sin/cos round trip (a third of
+    the recorder's own time per tick at N = 10 000)."""
+    h = np.asarray(heading_ned, dtype=float)
+    if not active.all():
+        h = h[active]
+    deg = np.degrees(np.arctan2(h[:, 1], h[:, 0]))
+    if not np.isfinite(deg).all():
+        deg = deg[np.isfinite(deg)]
+    if deg.size == 0:
+        return float("nan")
+    deg[deg <= -180.0] += 360.0
+    return float(deg.mean())
+
+
 def canyon_progress(pos_ned: np.ndarray, wall: Wall) -> np.ndarray:
     """(N,) int: -1 before the wall, 0 in its slab, +1 beyond it (north of its far face)."""
     north = pos_ned[:, 0]
@@ -160,11 +176,15 @@ class MetricsRecorder:
 
     def record(self, t_s: float, pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray,
                u_mean_ned: np.ndarray, alpha: float, engaged: tuple[bool, bool] = (False, False),
-               attitude_rpy_rad: np.ndarray | None = None, autonomy_share: float = 1.0) -> None:
+               attitude_rpy_rad: np.ndarray | None = None, autonomy_share: float = 1.0,
+               close_pairs: int | None = None) -> None:
         """One tick. ``attitude_rpy_rad`` (N,3): the vehicles' own roll, pitch, yaw (sitl backend);
         without it the yaw is the heading's and roll and pitch are unknown (NaN).
         ``autonomy_share``: ``gcs.swarm.autonomy_share`` of the step that produced this tick.
-        The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``)."""
+        The tick counts as influenced when alpha > 0 and a hand contributes (``engaged``).
+        ``close_pairs``: the pairs closer than the environment's minimum separation in these
+        positions when the caller has them (``StepResult.close_pairs_before`` of the step that
+        starts from them); None counts them here."""
         act = np.asarray(active, dtype=bool)
         tick = len(self.rows)
         order = swarm.order_parameters(pos_ned, heading_ned, act)
@@ -183,8 +203,8 @@ class MetricsRecorder:
             lo = stats.local_order[np.isfinite(stats.local_order)]
             local = float(lo.mean()) if lo.size else float("nan")
             n_groups = float(stats.n_groups)
-        inside, close_pairs = swarm.safety_events(pos_ned, act, self.environment)
-        self.safety_total += int(inside) + int(close_pairs)
+        inside, pairs = swarm.safety_events(pos_ned, act, self.environment, count_pairs=close_pairs is None)
+        self.safety_total += int(inside) + int(pairs if close_pairs is None else close_pairs)
         if self._first_centroid is None:
             self._first_centroid = centre.copy()
         self._canyon(t_s, pos_ned, act, centre)
@@ -195,8 +215,7 @@ class MetricsRecorder:
         else:
             roll = pitch = float("nan")
             yaw = float(np.degrees(order.yaw_mean_rad))
-            h = np.asarray(heading_ned, dtype=float)[act]
-            yaw_arith = _arithmetic_mean_yaw_deg(np.arctan2(h[:, 1], h[:, 0]))
+            yaw_arith = _heading_arithmetic_mean_yaw_deg(heading_ned, act)
         influenced = bool(alpha > 0 and (engaged[0] or engaged[1]))
         self.rows.append((
             t_s, p_group, m_group, *centre, *np.asarray(u_mean_ned, dtype=float), alpha, int(act.sum()),

@@ -135,11 +135,28 @@ def _near_buckets(cx: int, cy: int, cz: int, mask: int, buckets: np.ndarray) -> 
 # neighbours cannot overflow; the quantisation (1e-12) is far below anything that matters.
 
 _FIX = float(2**40)
-CELL_REACH = 2
+CROWDED_CELL = 12  # mean agents per occupied r_a cell above which the cell list uses r_a/2 cells
+Z_SLICES = 4  # the cell list's r_a columns are cut into this many slices per r_a down
+# the cell list's dense grid may have this many cells per agent over the bounding box before the
+# spatial hash takes over: a swarm split into groups that fly apart keeps the grid (at N = 10 000
+# after 300 steps of the benchmark, a 210 m box: 4.7 ms on the grid against 7.0 ms hashed, whose
+# 27 buckets per agent cannot skip the columns before t's); zeroing and summing the empty cells
+# costs a few cycles per cell
+DENSE_CELLS_PER_AGENT = 32
 
 
 @njit(cache=True)
-def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
+def _occupied(start):
+    """How many cells of a grid (bucket starts, C+1) hold at least one agent."""
+    n = 0
+    for c in range(start.shape[0] - 1):
+        if start[c + 1] > start[c]:
+            n += 1
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all, close2):
     """Add the pairs (t, s), s in the row ranges [ranges[k, 0], ranges[k, 1]), k < n_ranges,
     of rows of sp (position, unit heading) to the zone sums acc of both agents; qh holds
     the rows' unit headings in fixed point (``_quantise``), converted once per step.
@@ -147,16 +164,30 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
     Each pair is seen from both sides at once: x_st = -x_ts exactly in floating point, and
     the fixed-point quantisation is odd (truncation toward zero), so each side gets exactly
     what it would get alone. Written out flat: helper functions here cost a factor of three.
+    Agent t's own sums stay in registers until the end of its scan; whether a side sees the
+    other is a 0/1 factor rather than a branch (it depends on the slow 1/sqrt, and a branch
+    on it stalls the scan when mispredicted; 15 % faster at N = 10 000). No division by
+    zero can happen (d2 > 0), so the numpy error model only drops the check. The ranges are
+    uint64: an unsigned row index needs no negative-index wraparound on every load (9 %).
+    Returns how many of the pairs are closer than sqrt(close2) (coincident ones included;
+    close2 <= ra2), the safety count the scan gets for one comparison per pair in range.
     """
     px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
     hx, hy, hz = sp[t, 3], sp[t, 4], sp[t, 5]
+    qhx, qhy, qhz = qh[t, 0], qh[t, 1], qh[t, 2]
+    n_r = n_o = n_a = 0
+    rx = ry = rz = ox = oy = oz = ax = ay = az = 0
+    close = 0
     for k in range(n_ranges):
         for s in range(ranges[k, 0], ranges[k, 1]):
             dx = sp[s, 0] - px
             dy = sp[s, 1] - py
             dz = sp[s, 2] - pz
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= ra2 or d2 == 0.0:  # out of range, or coincident (no direction)
+            if d2 >= ra2:  # out of range
+                continue
+            close += d2 < close2
+            if d2 == 0.0:  # coincident: no direction
                 continue
             inv = 1.0 / math.sqrt(d2)
             ux = dx * inv
@@ -165,41 +196,48 @@ def _scan(sp, qh, acc, t, ranges, n_ranges, rr2, ro2, ra2, cos_half, see_all):
             qx = int(ux * _FIX)
             qy = int(uy * _FIX)
             qz = int(uz * _FIX)
-            t_sees = see_all or hx * ux + hy * uy + hz * uz >= cos_half
-            s_sees = see_all or -(sp[s, 3] * ux + sp[s, 4] * uy + sp[s, 5] * uz) >= cos_half
+            ts = np.int64(see_all | (hx * ux + hy * uy + hz * uz >= cos_half))
+            ss = np.int64(see_all | (-(sp[s, 3] * ux + sp[s, 4] * uy + sp[s, 5] * uz) >= cos_half))
             if d2 < rr2:  # repulsion: d_r = -sum x_ij
-                if t_sees:
-                    acc[t, 0] += 1
-                    acc[t, 3] -= qx
-                    acc[t, 4] -= qy
-                    acc[t, 5] -= qz
-                if s_sees:
-                    acc[s, 0] += 1
-                    acc[s, 3] += qx
-                    acc[s, 4] += qy
-                    acc[s, 5] += qz
+                n_r += ts
+                rx -= qx * ts
+                ry -= qy * ts
+                rz -= qz * ts
+                acc[s, 0] += ss
+                acc[s, 3] += qx * ss
+                acc[s, 4] += qy * ss
+                acc[s, 5] += qz * ss
             elif d2 < ro2:  # orientation: d_o = sum v_j
-                if t_sees:
-                    acc[t, 1] += 1
-                    acc[t, 6] += qh[s, 0]
-                    acc[t, 7] += qh[s, 1]
-                    acc[t, 8] += qh[s, 2]
-                if s_sees:
-                    acc[s, 1] += 1
-                    acc[s, 6] += qh[t, 0]
-                    acc[s, 7] += qh[t, 1]
-                    acc[s, 8] += qh[t, 2]
+                n_o += ts
+                ox += qh[s, 0] * ts
+                oy += qh[s, 1] * ts
+                oz += qh[s, 2] * ts
+                acc[s, 1] += ss
+                acc[s, 6] += qhx * ss
+                acc[s, 7] += qhy * ss
+                acc[s, 8] += qhz * ss
             else:  # attraction: d_a = sum x_ij
-                if t_sees:
-                    acc[t, 2] += 1
-                    acc[t, 9] += qx
-                    acc[t, 10] += qy
-                    acc[t, 11] += qz
-                if s_sees:
-                    acc[s, 2] += 1
-                    acc[s, 9] -= qx
-                    acc[s, 10] -= qy
-                    acc[s, 11] -= qz
+                n_a += ts
+                ax += qx * ts
+                ay += qy * ts
+                az += qz * ts
+                acc[s, 2] += ss
+                acc[s, 9] -= qx * ss
+                acc[s, 10] -= qy * ss
+                acc[s, 11] -= qz * ss
+    acc[t, 0] += n_r
+    acc[t, 1] += n_o
+    acc[t, 2] += n_a
+    acc[t, 3] += rx
+    acc[t, 4] += ry
+    acc[t, 5] += rz
+    acc[t, 6] += ox
+    acc[t, 7] += oy
+    acc[t, 8] += oz
+    acc[t, 9] += ax
+    acc[t, 10] += ay
+    acc[t, 11] += az
+    return close
 
 
 @njit(cache=True)
@@ -300,7 +338,7 @@ def _finish_all(order, acc, unit_h, include_self, normalise, out):
 
 
 @njit(cache=True)
-def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
+def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -309,12 +347,14 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     sp = _gather(pos, unit_h, idx)
     qh = _quantise(sp)
     acc = np.zeros((m, 12), dtype=np.int64)
-    ranges = np.empty((1, 2), dtype=np.int64)
+    ranges = np.empty((1, 2), dtype=np.uint64)
+    close = 0
     for t in range(m):
-        ranges[0, 0] = t + 1
-        ranges[0, 1] = m
-        _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all)
+        ranges[0, 0] = np.uint64(t + 1)
+        ranges[0, 1] = np.uint64(m)
+        close += _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all, close2)
     _finish_all(idx, acc, unit_h, include_self, normalise, out)
+    return close
 
 
 @njit(cache=True)
@@ -322,16 +362,22 @@ def dense_cells(pos, idx, cell_m, max_cells):
     """Agents idx sorted into a dense grid of cubic cells, or an empty grid if it would need
     more than max_cells cells (the caller then uses the hash). Returns
     (cell coords (N,3), dims (3,), start (C+1,), order (len(idx),)), stable in index order."""
+    return dense_cells_xyz(pos, idx, cell_m, cell_m, max_cells)
+
+
+@njit(cache=True)
+def dense_cells_xyz(pos, idx, cell_xy_m, cell_z_m, max_cells):
+    """``dense_cells`` with cells of cell_xy_m across (north, east) and cell_z_m down."""
     n_all = pos.shape[0]
     m = idx.shape[0]
-    inv = 1.0 / cell_m
+    inv = np.array([1.0 / cell_xy_m, 1.0 / cell_xy_m, 1.0 / cell_z_m])
     cells = np.zeros((n_all, 3), dtype=np.int64)
     lo = np.full(3, np.iinfo(np.int64).max, dtype=np.int64)
     hi = np.full(3, np.iinfo(np.int64).min, dtype=np.int64)
     for k in range(m):
         i = idx[k]
         for a in range(3):
-            c = int(math.floor(pos[i, a] * inv))
+            c = int(math.floor(pos[i, a] * inv[a]))
             cells[i, a] = c
             if c < lo[a]:
                 lo[a] = c
@@ -364,19 +410,35 @@ def dense_cells(pos, idx, cell_m, max_cells):
 
 
 @njit(cache=True)
-def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, out):
+def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
     idx = np.flatnonzero(active)
     m_all = idx.shape[0]
+    close = 0
     if m_all == 0:
-        return
-    # cells of r_a/REACH, a hair larger so that no neighbour is more than REACH cells away;
-    # REACH = 2 scans (5 * r_a/2)^3 instead of (3 * r_a)^3: 42 % fewer candidates
-    reach = CELL_REACH
-    cell_m = math.sqrt(ra2) / reach * (1.0 + 1e-9)
-    cells, dims, start, order = dense_cells(pos, idx, cell_m, 8 * m_all + 1024)
+        return close
+    # Cells a hair larger than r_a/reach across and r_a/zreach down, so that no neighbour is
+    # more than reach (zreach) cells away. Columns of r_a in (north, east) cut in slices of
+    # r_a/Z_SLICES down scan 3 x 3 x (2 + 1/Z_SLICES) r_a^3 in 5 runs of rows per agent; cubes
+    # of r_a/2, 2.5^3 r_a^3, 42 % fewer candidates than r_a cubes but in 13 runs, which pays
+    # only where the occupied cells are crowded (measured at N = 10 000: r_a columns 7 %
+    # faster at 6 agents per r_a^3, slices of them 3 % more; r_a/2 cubes 10-20 % faster from
+    # 19 agents per r_a^3 up)
+    ra = math.sqrt(ra2) * (1.0 + 1e-9)
+    reach = 1
+    zreach = Z_SLICES
+    max_cells = DENSE_CELLS_PER_AGENT * m_all + 1024
+    cells, dims, start, order = dense_cells_xyz(pos, idx, ra, ra / Z_SLICES, max_cells)
+    if start.shape[0] == 0:  # too many slices: whole r_a cubes
+        zreach = 1
+        cells, dims, start, order = dense_cells(pos, idx, ra, max_cells)
+    if start.shape[0] > 0 and m_all * zreach > CROWDED_CELL * _occupied(start):
+        cells2, dims2, start2, order2 = dense_cells(pos, idx, ra / 2.0, max_cells)
+        if start2.shape[0] > 0:
+            reach = zreach = 2
+            cells, dims, start, order = cells2, dims2, start2, order2
     if start.shape[0] > 0:
         # rows in cell order, so the scan reads memory in sequence
         sp = _gather(pos, unit_h, order)
@@ -384,26 +446,28 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         acc = np.zeros((m_all, 12), dtype=np.int64)
         ny = dims[1]
         nz = dims[2]
-        ranges = np.empty(((2 * reach + 1) ** 2, 2), dtype=np.int64)
+        ranges = np.empty((25, 2), dtype=np.uint64)  # (2 * reach + 1)^2 columns at most
         for t in range(m_all):
             i = order[t]
             cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
-            z0 = max(cz - reach, 0)
-            z1 = min(cz + reach, nz - 1)
+            z0 = max(cz - zreach, 0)
+            z1 = min(cz + zreach, nz - 1)
             nr = 0
-            for x in range(max(cx - reach, 0), min(cx + reach + 1, dims[0])):
-                for y in range(max(cy - reach, 0), min(cy + reach + 1, ny)):
+            # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen:
+            # the columns before t's (x < cx, or x == cx and y < cy) hold none of them
+            for x in range(cx, min(cx + reach + 1, dims[0])):
+                y0 = cy if x == cx else max(cy - reach, 0)
+                for y in range(y0, min(cy + reach + 1, ny)):
                     base = (x * ny + y) * nz
-                    # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]
                     if s0 < s1:
-                        ranges[nr, 0] = s0
-                        ranges[nr, 1] = s1
+                        ranges[nr, 0] = np.uint64(s0)
+                        ranges[nr, 1] = np.uint64(s1)
                         nr += 1
-            _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+            close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
         _finish_all(order, acc, unit_h, include_self, normalise, out)
-        return
+        return close
     # a sparse, spread-out swarm: a spatial hash instead of a dense grid (rows in index order)
     cells, hstart, horder, mask = build_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9))
     # rows sorted by bucket: a bucket is a contiguous run of rows, and the pair (t, s) is
@@ -413,7 +477,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     qh = _quantise(sp)
     acc = np.zeros((m_all, 12), dtype=np.int64)
     buckets = np.empty(27, dtype=np.int64)
-    ranges = np.empty((27, 2), dtype=np.int64)
+    ranges = np.empty((27, 2), dtype=np.uint64)
     for t in range(m_all):
         i = horder[t]
         nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
@@ -422,11 +486,12 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
             b = buckets[q]
             s0 = max(hstart[b], t + 1)
             if s0 < hstart[b + 1]:
-                ranges[nr, 0] = s0
-                ranges[nr, 1] = hstart[b + 1]
+                ranges[nr, 0] = np.uint64(s0)
+                ranges[nr, 1] = np.uint64(hstart[b + 1])
                 nr += 1
-        _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all)
+        close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
     _finish_all(horder, acc, unit_h, include_self, normalise, out)
+    return close
 
 
 # ----------------------------------------------------------------------------- turning
@@ -519,6 +584,24 @@ def turn(head, desired, active, max_turn, noise, noise_sd, noise_first, out):
         out[i, 0] = nx / n
         out[i, 1] = ny / n
         out[i, 2] = nz / n
+
+
+@njit(cache=True)
+def move(pos, head, active, step_m, new_head, new_pos):
+    """The end of a step, in place of numpy passes: new_pos = pos + (step_m * head) * active
+    and new_head = head / |head| per row, with the operations (and so the bits) of
+    ``pos + step_m * head * active[:, None]`` and of ``SwarmState``'s normalisation
+    (``h / np.linalg.norm(h, axis=1)[:, None]``, whose norm sums x^2 + y^2 + z^2 in order)."""
+    for i in range(head.shape[0]):
+        a = 1.0 if active[i] else 0.0
+        x, y, z = head[i, 0], head[i, 1], head[i, 2]
+        new_pos[i, 0] = pos[i, 0] + (step_m * x) * a
+        new_pos[i, 1] = pos[i, 1] + (step_m * y) * a
+        new_pos[i, 2] = pos[i, 2] + (step_m * z) * a
+        n = math.sqrt(x * x + y * y + z * z)
+        new_head[i, 0] = x / n
+        new_head[i, 1] = y / n
+        new_head[i, 2] = z / n
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -625,6 +708,21 @@ def _find(parent, a):
 
 
 @njit(cache=True)
+def _dense_cell_m(lo, hi, cell_m, max_cells):
+    """The smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose dense grid over
+    the bounding box lo..hi fits in max_cells cells; 0 when even that does not fit."""
+    c = cell_m * (1.0 + 1e-9)
+    for _ in range(23):
+        total = 1.0
+        for a in range(3):
+            total *= math.floor((hi[a] - lo[a]) / c) + 2.0
+        if total <= max_cells:
+            return c
+        c *= 1.1
+    return 0.0
+
+
+@njit(cache=True)
 def _pair_grid(pos, idx, cell_m, max_cells):
     """Rows of the agents idx sorted into cells of at least cell_m, for a scan of each pair
     once (see ``neighbour_pairs``): a dense grid of cells no smaller than cell_m (larger when
@@ -632,18 +730,11 @@ def _pair_grid(pos, idx, cell_m, max_cells):
     spatial hash of cell_m. Returns (cells, dims, start, order, mask),
     mask < 0 for the dense grid."""
     lo, hi = _bounds(pos, idx)
-    # the smallest cell >= cell_m (in steps of 10 %, up to 8 cell_m) whose grid over the
-    # bounding box fits in max_cells; a hash when even that does not fit
-    c = cell_m * (1.0 + 1e-9)
-    for _ in range(23):
-        total = 1.0
-        for a in range(3):
-            total *= math.floor((hi[a] - lo[a]) / c) + 2.0
-        if total <= max_cells:
-            cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
-            if start.shape[0] > 0:
-                return cells, dims, start, order, -1
-        c *= 1.1
+    c = _dense_cell_m(lo, hi, cell_m, max_cells)
+    if c > 0.0:
+        cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
+        if start.shape[0] > 0:
+            return cells, dims, start, order, -1
     cells, start, order, mask = build_cells(pos, idx, cell_m * (1.0 + 1e-9))
     return cells, np.zeros(3, dtype=np.int64), start, order, mask
 
@@ -676,7 +767,7 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
         sp[t, 0] = pos[j, 0]
         sp[t, 1] = pos[j, 1]
         sp[t, 2] = pos[j, 2]
-    ranges = np.empty((27, 2), dtype=np.int64)
+    ranges = np.empty((27, 2), dtype=np.uint64)
     buckets = np.empty(27, dtype=np.int64)
     close = 0
     for t in range(m):
@@ -684,18 +775,18 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
         cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
         nr = 0
         if mask < 0:  # dense grid, rows in cell-key order: rows > t are the pairs not yet seen
-            ny = dims[1]
+            ny = dims[1]  # (and the columns before t's, x < cx or x == cx and y < cy, hold none)
             nz = dims[2]
             z0 = max(cz - 1, 0)
             z1 = min(cz + 1, nz - 1)
-            for x in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-                for y in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for x in range(cx, min(cx + 2, dims[0])):
+                for y in range(cy if x == cx else max(cy - 1, 0), min(cy + 2, ny)):
                     base = (x * ny + y) * nz
                     s0 = max(start[base + z0], t + 1)
                     s1 = start[base + z1 + 1]
                     if s0 < s1:
-                        ranges[nr, 0] = s0
-                        ranges[nr, 1] = s1
+                        ranges[nr, 0] = np.uint64(s0)
+                        ranges[nr, 1] = np.uint64(s1)
                         nr += 1
         else:  # hash: rows in bucket order, a bucket is a contiguous run
             nbk = _near_buckets(cx, cy, cz, mask, buckets)
@@ -703,8 +794,8 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
                 b = buckets[q]
                 s0 = max(start[b], t + 1)
                 if s0 < start[b + 1]:
-                    ranges[nr, 0] = s0
-                    ranges[nr, 1] = start[b + 1]
+                    ranges[nr, 0] = np.uint64(s0)
+                    ranges[nr, 1] = np.uint64(start[b + 1])
                     nr += 1
         kt = rows[t]
         px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
@@ -746,6 +837,27 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
 
 
 @njit(cache=True)
+def local_order_rows(acc, cnt, head, idx, out):
+    """out[k] = |acc[k] + v| / (1 + cnt[k]), v the unit heading of agent idx[k] (zero for a zero
+    row), NaN where cnt[k] == 0: the numpy expression of ``metrics._local`` operation for
+    operation (norms summed x^2 + y^2 + z^2 in order), in one pass."""
+    for k in range(idx.shape[0]):
+        i = idx[k]
+        x, y, z = head[i, 0], head[i, 1], head[i, 2]
+        n = math.sqrt(x * x + y * y + z * z)
+        if n > 0.0:
+            x /= n
+            y /= n
+            z /= n
+        else:
+            x = y = z = 0.0
+        x += acc[k, 0]
+        y += acc[k, 1]
+        z += acc[k, 2]
+        out[k] = math.sqrt(x * x + y * y + z * z) / (1.0 + cnt[k]) if cnt[k] != 0 else np.nan
+
+
+@njit(cache=True)
 def order_sums(pos, head, active, out):
     """out = (n, |sum v_i|, |sum r_ic x v_i|, centroid n/e/d, sum cos yaw_i, sum sin yaw_i) over
     the active agents, v_i the unit headings (zero rows count as zero), r_ic the unit vector
@@ -754,6 +866,7 @@ def order_sums(pos, head, active, out):
     sx = sy = sz = 0.0
     cx = cy = cz = 0.0
     yc = ys = 0.0
+    unit = np.zeros((pos.shape[0], 3))  # v_i, kept for the second pass (zero rows stay zero)
     for i in range(pos.shape[0]):
         if not active[i]:
             continue
@@ -763,9 +876,12 @@ def order_sums(pos, head, active, out):
         cz += pos[i, 2]
         h = _norm3(head[i, 0], head[i, 1], head[i, 2])
         if h > 0.0:
-            sx += head[i, 0] / h
-            sy += head[i, 1] / h
-            sz += head[i, 2] / h
+            unit[i, 0] = head[i, 0] / h
+            unit[i, 1] = head[i, 1] / h
+            unit[i, 2] = head[i, 2] / h
+            sx += unit[i, 0]
+            sy += unit[i, 1]
+            sz += unit[i, 2]
         hh = math.sqrt(head[i, 0] * head[i, 0] + head[i, 1] * head[i, 1])
         if hh > 0.0:  # cos and sin of atan2(v_e, v_n)
             yc += head[i, 0] / hh
@@ -786,12 +902,11 @@ def order_sums(pos, head, active, out):
             continue
         rx, ry, rz = pos[i, 0] - cx, pos[i, 1] - cy, pos[i, 2] - cz
         r = _norm3(rx, ry, rz)
-        h = _norm3(head[i, 0], head[i, 1], head[i, 2])
-        if r > 0.0 and h > 0.0:
+        vx, vy, vz = unit[i, 0], unit[i, 1], unit[i, 2]
+        if r > 0.0 and (vx != 0.0 or vy != 0.0 or vz != 0.0):
             rx /= r
             ry /= r
             rz /= r
-            vx, vy, vz = head[i, 0] / h, head[i, 1] / h, head[i, 2] / h
             mx += ry * vz - rz * vy
             my += rz * vx - rx * vz
             mz += rx * vy - ry * vx
@@ -820,35 +935,85 @@ def autonomy_sum(desired, alpha_u, active):
 
 
 @njit(cache=True)
+def _corner_block(p, inv, cell):
+    """The upper index of the 2 cells along one axis nearest to coordinate p (cells of 1/inv,
+    p in cell ``cell``): cell + 1 when p lies in the upper half of its cell, else cell. With
+    cells of at least twice a radius r, everything within r of p lies in those 2 cells."""
+    f = p * inv
+    return cell + 1 if f - math.floor(f) >= 0.5 else cell
+
+
+@njit(cache=True)
 def close_pair_count(pos, idx, radius_m):
-    """Pairs of the agents idx closer than radius_m, each once: a spatial hash of radius_m
-    cells, the 27 cells around each agent looked up by their hash and a bucket's agents kept
-    only if they really are in the cell asked for (so hash collisions neither duplicate nor
-    drop a pair, and no list of distinct buckets is needed). Rows in bucket order, pairs
-    (t, s > t): each pair is seen once, from its smaller row. For radii far below the spacing
-    (the minimum separation) this visits a handful of agents per agent."""
+    """Pairs of the agents idx closer than radius_m, each once.
+
+    Cells of at least 2 radius_m (a hair more): everything within radius_m of an agent lies
+    in the 2x2x2 block of cells around the cell corner nearest to it, and that holds from
+    both sides of a pair, so scanning the block for rows s > t sees each pair once, from
+    its smaller row. A dense grid over the bounding box (cells grown up to 8x when the box
+    would need more than 8 cells per agent; larger cells cost distance checks, more cells
+    cost memory passes: 2 or 16 per agent are twice as slow at N = 10 000), else a spatial
+    hash of 2 radius_m cells in which a bucket's agents
+    count only if they are in the cell asked for (so collisions neither duplicate nor drop
+    a pair). For radii far below the spacing (the minimum separation) this visits a few
+    agents per agent: 0.53 ms at N = 10 000 against 1.1 ms for 27 hashed cells of radius_m.
+    """
     m = idx.shape[0]
     if m < 2:
         return 0
     r2 = radius_m * radius_m
-    cells, start, order, mask = build_cells(pos, idx, radius_m * (1.0 + 1e-9))
+    cell_m = 2.0 * radius_m * (1.0 + 1e-6)
+    max_cells = 8 * m + 1024
+    lo, hi = _bounds(pos, idx)
+    c = _dense_cell_m(lo, hi, cell_m, max_cells)
+    dense = c > 0.0
+    mask = 0
+    if dense:
+        cells, dims, start, order = dense_cells(pos, idx, c, max_cells)
+        dense = start.shape[0] > 0
+    if not dense:
+        c = cell_m
+        cells, start, order, mask = build_cells(pos, idx, c)
+        dims = np.zeros(3, dtype=np.int64)
+    inv = 1.0 / c
+    rp = np.empty((m, 3))
+    rc = np.empty((m, 3), dtype=np.int64)
+    for s in range(m):
+        j = order[s]
+        for a in range(3):
+            rp[s, a] = pos[j, a]
+            rc[s, a] = cells[j, a]
     count = 0
     for t in range(m):
-        i = order[t]
-        cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
-        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
-        for ox in range(-1, 2):
-            for oy in range(-1, 2):
-                for oz in range(-1, 2):
-                    qx, qy, qz = cx + ox, cy + oy, cz + oz
+        px, py, pz = rp[t, 0], rp[t, 1], rp[t, 2]
+        fx = _corner_block(px, inv, rc[t, 0])
+        fy = _corner_block(py, inv, rc[t, 1])
+        fz = _corner_block(pz, inv, rc[t, 2])
+        if dense:  # rows in cell-key order: the block's two z cells are one run of rows
+            ny = dims[1]
+            nz = dims[2]
+            z0 = max(fz - 1, 0)
+            z1 = min(fz, nz - 1)
+            for x in range(max(fx - 1, 0), min(fx + 1, dims[0])):
+                for y in range(max(fy - 1, 0), min(fy + 1, ny)):
+                    base = (x * ny + y) * nz
+                    for s in range(max(start[base + z0], t + 1), start[base + z1 + 1]):
+                        dx = rp[s, 0] - px
+                        dy = rp[s, 1] - py
+                        dz = rp[s, 2] - pz
+                        if dx * dx + dy * dy + dz * dz < r2:
+                            count += 1
+            continue
+        for qx in range(fx - 1, fx + 1):
+            for qy in range(fy - 1, fy + 1):
+                for qz in range(fz - 1, fz + 1):
                     b = _hash_cell(qx, qy, qz, mask)
                     for s in range(max(start[b], t + 1), start[b + 1]):
-                        j = order[s]
-                        if cells[j, 0] != qx or cells[j, 1] != qy or cells[j, 2] != qz:
+                        if rc[s, 0] != qx or rc[s, 1] != qy or rc[s, 2] != qz:
                             continue
-                        dx = pos[j, 0] - px
-                        dy = pos[j, 1] - py
-                        dz = pos[j, 2] - pz
+                        dx = rp[s, 0] - px
+                        dy = rp[s, 1] - py
+                        dz = rp[s, 2] - pz
                         if dx * dx + dy * dy + dz * dz < r2:
                             count += 1
     return count

@@ -113,9 +113,9 @@ def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
     autonomy = math.nan
     if n_members > 0:
         if use_celllist:
-            couzin_celllist(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, desired)
+            couzin_celllist(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, desired)
         else:
-            couzin_allpairs(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, desired)
+            couzin_allpairs(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, desired)
         influenced = desired
         if has_pair and alpha != 0.0:
             influenced = np.empty((n, 3))

@@ -183,3 +183,41 @@ def test_the_numpy_reference_turns_as_the_kernel_does(order):
     ours = turn_toward(h, d, p.max_turn_rad, p.noise_sd_rad, np.random.default_rng(9), noise_order=order)
     ref = turn_numpy(h, d, p, np.random.default_rng(9))
     np.testing.assert_allclose(ours, ref, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 60), seed=st.integers(0, 2**32 - 1), sd=st.sampled_from([0.0, 0.3]))
+def test_step_state_is_what_the_checked_constructor_makes_bit_for_bit(n, seed, sd):
+    # step builds its state unchecked: its pos and normalised headings must be exactly those of
+    # pos + speed*tau*heading' and SwarmState(...), the numpy way
+    rng = np.random.default_rng(seed)
+    state = SwarmState(rng.normal(size=(n, 3)) * 3, rng.normal(size=(n, 3)), rng.random(n) < 0.8)
+    params = CouzinParams(noise_sd_rad=sd)
+    r = step(state, params, Environment(), np.random.default_rng(seed))
+    turned = turn_toward(state.heading_ned, r.steered_ned, params.max_turn_rad, sd, np.random.default_rng(seed),
+                         state.active, params.noise_order)
+    want = SwarmState(state.pos_ned + (params.speed_m_s * params.tau_s) * turned * state.active[:, None], turned,
+                      state.active, state.t_s + params.tau_s)
+    for name in ("pos_ned", "heading_ned", "active"):
+        got = getattr(r.state, name)
+        assert np.array_equal(got, getattr(want, name)) and not got.flags.writeable
+    assert r.state.t_s == want.t_s
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(0, 400), scale=st.sampled_from([0.3, 3.0, 30.0, 3000.0]),  # 3000: the hash path
+       sep=st.sampled_from([0.0, 0.5, 2.0, 16.9, 40.0]), seed=st.integers(0, 2**32 - 1))
+def test_the_step_counts_the_close_pairs_of_the_state_it_starts_from(n, scale, sep, seed):
+    from gcs.swarm import safety_events
+
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, 3)) * scale
+    if n > 3:
+        pos[1] = pos[0]  # coincident: a close pair though no direction
+    state = SwarmState(pos, rng.normal(size=(n, 3)), rng.random(n) < 0.85)
+    params, env = CouzinParams(), Environment(min_separation_m=sep)  # r_a = 17 m
+    r = step(state, params, env, rng)
+    if sep > params.r_a:  # beyond what the neighbour scan sees
+        assert r.close_pairs_before is None
+    else:
+        assert r.close_pairs_before == safety_events(state.pos_ned, state.active, env)[1]

@@ -20,16 +20,20 @@ import numpy as np
 
 from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
+from gcs.link.fleet import FleetTable
+from gcs.loop._tick_kernel import select_rows
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
-from gcs.loop.tick import TickInput, TickOutput, compute_tick, initial_heading
+from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
-from gcs.types import ControllerPair, CouzinParams, Environment, SwarmView, Tuning
+from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
+from px4_contract import FlightMode
 
 __all__ = ["LoopConfig", "LoopEvent", "LoopSnapshot", "SwarmLoop"]
 
 _SYSIDS = 256  # MAVLink sysids 0..255: the per-vehicle tables have one row each
+_OFFBOARD = int(FlightMode.OFFBOARD)
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +44,9 @@ class LoopConfig:
     log_path: Path | None = None
     send_now: bool = True  # hand each tick's setpoints to the socket at once (lowest latency)
     yaw_rate_max_rad_s: float = math.radians(90.0)  # yaw setpoints turn no faster than this
+    # read the telemetry in one batch just before each tick (Link.poll) rather than on every
+    # burst's arrival, unless something waits for a reply
+    poll_telemetry: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -194,14 +201,24 @@ class SwarmLoop:
         now, before any vehicle depends on the loop (a first compile can take seconds, which
         would otherwise starve every vehicle's offboard watchdog). Returns the seconds spent."""
         t0 = time.perf_counter()
+        # the Fleet's gathers and the selection pass, on Fleets as the link builds them: the
+        # columns of a Fleet of one row are contiguous, of more not (two numba specialisations)
+        table = FleetTable()
+        for ids in ((1,), (1, 2)):
+            dummy = table.build({s: table.new_record(s, 0.0) for s in ids}, 0.0, 1.0)
+            self._select(dummy, dummy.sysid.astype(np.intp))
         for n in sizes:
             ang = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
             pos = np.stack([3 * n ** 0.5 * np.cos(ang), 3 * n ** 0.5 * np.sin(ang), np.full(n, -20.0)], axis=1)
             ones = np.ones(n, dtype=bool)
             head = np.tile([1.0, 0.0, 0.0], (n, 1))
-            out = compute_tick(TickInput(pos, np.zeros((n, 3)), ones, ones, head, np.zeros(n), self.last_pair,
-                                         self.tuning, self.params, self.environment, self.config.safety, 0.0),
-                               np.random.default_rng(0))
+            # the tick's compiled call with and without an operator, with the arguments a tick passes
+            for pair in (None, ControllerPair(ControllerPose(pos[0], np.array([1.0, 0.0, 0.0]), np.zeros(3), True, True,
+                                                             0.0), idle_pose())):
+                out, _ = compute_tick_fused(TickInput(pos, np.zeros((n, 3)), ones, ones, head, np.zeros(n), pair,
+                                                      self.tuning, self.params, self.environment, self.config.safety,
+                                                      0.0, report_age_s=np.zeros(n), loss=np.zeros(n)),
+                                            np.random.default_rng(0), ones)
             swarm.polarisation(out.heading_ned, ones)
             swarm.milling(pos, out.heading_ned, ones)
             swarm.nearest_neighbour_distances(pos, ones)
@@ -214,8 +231,11 @@ class SwarmLoop:
         period = 1.0 / self.rate_hz
         self._running = True
         next_t = clock.now()
+        poll = self.config.poll_telemetry
         try:
             while not self._stop.is_set():
+                if poll:
+                    self.link.poll()  # the telemetry queued since the last tick, in one batch (Link.poll)
                 try:
                     self.tick_once()
                 except Exception as exc:  # noqa: BLE001 - never leave the link streaming stale velocities
@@ -226,6 +246,8 @@ class SwarmLoop:
                     next_t = clock.now() + period
                 await clock.sleep_until(next_t)
         finally:
+            if poll:
+                self.link.stop_polling()
             self._running = False
             self._new_snapshot.set()
             if self._log is not None:
@@ -240,21 +262,15 @@ class SwarmLoop:
         sysids = fleet.sysid
         n = fleet.n
         rows = sysids.astype(np.intp)
-        out_now = self._out[rows]  # excluded by the operator
-        in_set = self._in_set[rows] & ~out_now
-        eligible = fleet.healthy & fleet.in_offboard & fleet.streaming
-        members = in_set & eligible
-        present = fleet.aligned & np.isfinite(fleet.pos_ned).all(axis=1) & ~fleet.duplicate
+        out_now, in_set, eligible, members, present, heading, yaw, joining_n = self._select(fleet, rows)
         report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
         member_ids = set(sysids[members].tolist())
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
-        joining = np.flatnonzero(~self._heading_known[rows])
-        if joining.size:
+        if joining_n:
+            joining = np.flatnonzero(~self._heading_known[rows])
             self._heading[rows[joining]] = initial_heading(fleet.vel_ned[joining], fleet.attitude_rpy_rad[joining, 2])
             self._heading_known[rows[joining]] = True
-        heading = self._heading[rows]
-        yaw_now = np.nan_to_num(fleet.attitude_rpy_rad[:, 2])
-        yaw = np.where(self._yaw_known[rows], self._yaw[rows], yaw_now)
+            heading = self._heading[rows]
         pair = None
         if self.source is not None and members.any():
             view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment)
@@ -270,11 +286,20 @@ class SwarmLoop:
             self.last_pair = pair
         out: TickOutput | None = None
         if members.any():
-            out = compute_tick(TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair,
-                                         self.tuning, self.params, self.environment, self.config.safety, t_s,
-                                         dt_s=1.0 / self.rate_hz, yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s,
-                                         report_age_s=report_age, loss=fleet.packet_loss),
-                               self.rng)
+            # compute_tick and the snapshot's metrics in one compiled call (tick.py, _tick_kernel.py)
+            out, metrics = compute_tick_fused(
+                TickInput(fleet.pos_ned, fleet.vel_ned, present, members, heading, yaw, pair, self.tuning, self.params,
+                          self.environment, self.config.safety, t_s, dt_s=1.0 / self.rate_hz,
+                          yaw_rate_max_rad_s=self.config.yaw_rate_max_rad_s, report_age_s=report_age,
+                          loss=fleet.packet_loss),
+                self.rng, members)
+            p_group, m_group, min_sep = metrics.polarisation, metrics.milling, metrics.min_separation_m
+        else:
+            p_group = m_group = math.nan
+            nn = (swarm.nearest_neighbour_distances(np.nan_to_num(fleet.pos_ned), present) if present.sum() > 1
+                  else np.zeros(0))
+            min_sep = float(nn.min()) if nn.size else math.inf
+        if out is not None:
             member_rows = rows[members]
             self._heading[member_rows] = out.heading_ned[members]
             self._yaw[member_rows] = out.yaw_sp_rad[members]
@@ -291,9 +316,6 @@ class SwarmLoop:
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
-        p_group = float(swarm.polarisation(head_out, members)) if members.any() else math.nan
-        m_group = float(swarm.milling(np.nan_to_num(fleet.pos_ned), head_out, members)) if members.sum() > 1 else math.nan
-        nn = swarm.nearest_neighbour_distances(np.nan_to_num(fleet.pos_ned), present) if present.sum() > 1 else np.zeros(0)
         compute_s = time.perf_counter() - wall0
         snap = LoopSnapshot(
             tick=self._tick, t_s=t_s, fleet=fleet, members=members, swarm_running=self.swarm_running,
@@ -301,7 +323,7 @@ class SwarmLoop:
             u_ned=out.u_ned if out is not None else np.zeros((n, 3)),
             vel_sp_ned=out.vel_sp_ned if out is not None else np.zeros((n, 3)),
             polarisation=p_group, milling=m_group,
-            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=float(nn.min()) if nn.size else math.inf,
+            autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=min_sep,
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
@@ -310,7 +332,7 @@ class SwarmLoop:
             self._log.write(
                 tick=self._tick, t_s=t_s, tuning=self.tuning, pair=pair, sysids=sysids, members=members,
                 u_ned=snap.u_ned, desired_ned=out.desired_ned if out is not None else np.zeros((n, 3)),
-                vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else yaw,
+                vel_sp_ned=snap.vel_sp_ned, yaw_sp_rad=out.yaw_sp_rad if out is not None else np.nan_to_num(yaw),
                 events=[{"t_s": round(e.t_s, 4), "sysid": e.sysid, "kind": str(e.kind), "detail": e.detail}
                         for e in snap.events],
                 extra={"p_group": p_group, "m_group": m_group, "autonomy_share": snap.autonomy_share,
@@ -324,6 +346,24 @@ class SwarmLoop:
         for listener in self.tick_listeners:
             listener(snap, out)
         return snap
+
+    def _select(self, fleet: Fleet, rows: np.ndarray) -> tuple:
+        """In one compiled pass (``_tick_kernel.select_rows``), per Fleet row: excluded by the
+        operator (out_now); in the swarm set and not excluded (in_set); healthy, in OFFBOARD and
+        streamed (eligible); in_set & eligible (members); aligned with a finite position and not
+        a duplicate (present); the model heading; the last yaw setpoint, else the vehicle's yaw
+        (NaN when unknown: the law reads NaN as 0); and how many have no model heading yet."""
+        n = fleet.n
+        out_now, in_set, eligible, members, present = (np.empty(n, dtype=bool) for _ in range(5))
+        heading = np.empty((n, 3))
+        yaw = np.empty(n)
+        telemetry_ok = fleet.telemetry_ok
+        joining_n = select_rows(rows, self._out, self._in_set, self._heading, self._heading_known, self._yaw,
+                                self._yaw_known, fleet.link_ok, fleet.aligned, fleet.duplicate,
+                                telemetry_ok if telemetry_ok is not None else fleet.aligned, telemetry_ok is not None,
+                                fleet.custom_mode, _OFFBOARD, fleet.streaming, fleet.pos_ned, fleet.attitude_rpy_rad,
+                                out_now, in_set, eligible, members, present, heading, yaw)
+        return out_now, in_set, eligible, members, present, heading, yaw, joining_n
 
     def _hold_after_error(self, exc: Exception) -> None:
         """A tick failed: hold every vehicle of the swarm still (zero velocity) rather than let

@@ -13,7 +13,10 @@ from gcs.link.codec import Codec, MAVLinkMessage, frame_header
 from gcs.link.core import LinkCore
 from gcs.link.transport import Address, Endpoint, EndpointFactory, PortRole, UdpEndpoint, drain_ready
 
-__all__ = ["MAX_PARSERS", "Deliver", "PeerKey", "Sockets"]
+__all__ = ["MAX_PARSERS", "POLLED_MAX_DATAGRAMS", "Deliver", "PeerKey", "Sockets"]
+
+# A socket that carried more than this between two polls stays read on arrival (Sockets.poll)
+POLLED_MAX_DATAGRAMS = 64
 
 MAX_PARSERS = 1024  # parsers (one per port and source address) before strangers' are dropped
 
@@ -36,6 +39,7 @@ class Sockets:
         self.rx_datagrams = 0
         self.rx_skipped = 0
         self.rx_messages = 0  # decoded
+        self._received_at_poll: dict[int, int] = {}  # port -> UdpEndpoint.received at the last poll
 
     async def open(self) -> None:
         cfg = self._core.config
@@ -48,12 +52,19 @@ class Sockets:
             self.endpoints.append(ep)
 
     def poll(self, watch: bool) -> None:
-        """Read every queued datagram now; then go on reading on readiness only if ``watch``.
-        Endpoints other than plain UDP sockets (test and chaos wrappers) are always read on readiness."""
+        """Read every queued datagram now; then go on reading on readiness only if ``watch``, or
+        for a socket that carried more than ``POLLED_MAX_DATAGRAMS`` since the previous poll (a
+        port shared by many vehicles: its wake-ups carry many datagrams each anyway, and leaving
+        it to the next poll could overrun a receive buffer where the kernel caps ours: Linux's default
+        212 992 bytes hold 256 datagrams of 60 bytes on loopback, measured). Endpoints other than plain UDP
+        sockets (test and chaos wrappers) are always read on readiness."""
         polled = [ep for ep in self.endpoints if isinstance(ep, UdpEndpoint)]
         drain_ready(polled)
+        seen = self._received_at_poll
         for ep in polled:
-            ep.watch(watch)
+            busy = ep.received - seen.get(ep.port, 0) > POLLED_MAX_DATAGRAMS
+            seen[ep.port] = ep.received
+            ep.watch(watch or busy)
 
     def watch_all(self) -> None:
         """Read every endpoint on readiness again (the default)."""

@@ -42,6 +42,7 @@ EndpointFactory = Callable[[str, int, PortRole, DatagramHandler], Awaitable[Endp
 
 RECV_BUFFER_BYTES = 8 << 20  # one shared port (14549) carries every vehicle above the tenth
 RECV_BATCH = 512  # datagrams drained per readiness callback
+DRAIN_BATCHES = 64  # batches one poll may read (32 768 datagrams: 254 vehicles for seconds)
 
 
 class UdpEndpoint:
@@ -59,6 +60,7 @@ class UdpEndpoint:
         self.send_errors = 0
         self.recv_errors = 0
         self._watched = True
+        self.received = 0  # datagrams handed to the handler, on arrival or by drain()
         self._loop.add_reader(sock.fileno(), self._on_readable)
 
     def watch(self, on: bool) -> None:
@@ -76,21 +78,34 @@ class UdpEndpoint:
         return -1 if self._closed else self._sock.fileno()
 
     def drain(self) -> None:
-        """Hand every queued datagram to the handler now."""
-        if not self._closed:
-            self._on_readable()
+        """Hand every queued datagram to the handler now: batches of ``RECV_BATCH`` until the
+        socket is empty (at most ``DRAIN_BATCHES`` of them, so a sender faster than the handler
+        cannot hold the caller forever)."""
+        for _ in range(DRAIN_BATCHES):
+            if self._closed or self._read(RECV_BATCH):
+                return
 
     def _on_readable(self) -> None:
+        self._read(RECV_BATCH)  # what is left makes the socket readable again
+
+    def _read(self, limit: int) -> bool:
+        """Up to ``limit`` datagrams to the handler; True once the socket is empty. An error
+        reported on the socket (an ICMP port unreachable from a vehicle that went away) is
+        counted and read past: the datagrams queued behind it are still there."""
         recv = self._sock.recvfrom
-        for _ in range(RECV_BATCH):
+        for _ in range(limit):
             try:
                 data, addr = recv(65535)
             except (BlockingIOError, InterruptedError):
-                return
-            except OSError:  # e.g. ICMP port unreachable reported on the socket
+                return True
+            except OSError:
+                if self._closed:
+                    return True
                 self.recv_errors += 1
-                return
+                continue
+            self.received += 1
             self._handler(data, (addr[0], addr[1]), self)
+        return False
 
     def sendto(self, data: bytes, addr: Address) -> None:
         if self._closed:
@@ -115,7 +130,10 @@ def drain_ready(endpoints: list[UdpEndpoint]) -> None:
     fds.pop(-1, None)
     if not fds:
         return
-    ready, _, _ = select.select(list(fds), [], [], 0.0)
+    try:
+        ready, _, _ = select.select(list(fds), [], [], 0.0)
+    except ValueError:  # a descriptor at or above FD_SETSIZE (1024): select cannot watch it
+        ready = list(fds)  # drain them all; an idle socket costs one failing recvfrom
     for fd in ready:
         fds[fd].drain()
 

@@ -39,3 +39,26 @@ async def test_poll_reads_in_one_batch_and_a_wait_for_a_reply_reads_on_arrival()
             await _wait_for(lambda: link.rx_datagrams >= rx + 2)  # on arrival again
         finally:
             p.close()
+
+
+async def test_a_socket_busy_since_the_last_poll_stays_read_on_arrival() -> None:
+    """A port many vehicles share carries hundreds of datagrams a period: left to the next poll
+    it could overrun a default receive buffer, so it is read on arrival; a quiet one is polled."""
+    import socket
+
+    from gcs.link.sockets import POLLED_MAX_DATAGRAMS
+    from gcs.link.transport import UdpEndpoint
+
+    async with Link(config(), clock=RealClock(FAST), reference=REF) as link:
+        (ep,) = [e for e in link.sockets.endpoints if isinstance(e, UdpEndpoint)]
+        link.poll()
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(POLLED_MAX_DATAGRAMS + 10):
+                s.sendto(b"\x00", ("127.0.0.1", ep.port))  # not MAVLink: counted, then refused
+            link.poll()
+            assert ep._watched
+            for _ in range(3):
+                s.sendto(b"\x00", ("127.0.0.1", ep.port))
+            await _wait_for(lambda: link.rx_datagrams >= POLLED_MAX_DATAGRAMS + 13)  # read on arrival
+            link.poll()
+            assert not ep._watched

@@ -85,8 +85,8 @@ def main(quick: bool = False) -> int:
           f"bare step {r['bare_ms']:.1f} (same trajectory: {r['same_trajectory']}), "
           f"scipy cKDTree reference {r['kdtree_ms']:.1f} (on {r['kdtree_states']} states of the same trajectory; "
           f"{r['kdtree_spawn_ms']:.1f} over {kdtree_steps} steps from the spawn); run/bare "
-          f"{r['run_ms'] / r['bare_ms']:.2f}x (target <= 1.5x), cKDTree/run {r['kdtree_ms'] / r['run_ms']:.1f}x "
-          f"(target >= 10x; from the spawn {r['kdtree_spawn_ms'] / r['run_ms']:.1f}x); neighbour metrics every "
+          f"{r['run_ms'] / r['bare_ms']:.2f}x (target <= 1.5x), cKDTree/run {r['kdtree_ms'] / r['run_ms']:.2f}x "
+          f"(target >= 10x; from the spawn {r['kdtree_spawn_ms'] / r['run_ms']:.2f}x); neighbour metrics every "
           f"{r['every_k']} steps")
     if not (r["run_ms"] <= 1.5 * r["bare_ms"] and r["kdtree_ms"] >= 10.0 * r["run_ms"]):
         print("targets missed: [(10000, 'run')]")

@@ -84,7 +84,9 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port
             assert screen.last_result["leave"].ok, screen.last_result["leave"].describe()
             await wait_for(pilot, lambda: port.latest().excluded == (2,) and not port.latest().members[1]
                            and bool(port.latest().members[[0, 2]].all()), what="sysid 2 out of the swarm")
-            assert "leave swarm ✓" in grid.notes[2].plain and "out" in grid.notes[2].plain
+            # the grid shows it when the screen has drawn that snapshot (its own refresh, a moment later)
+            await wait_for(pilot, lambda: "leave swarm ✓" in grid.notes[2].plain and "out" in grid.notes[2].plain,
+                           what="grid note: leave swarm ✓, out")
             await pilot.press("p")
             await wait_for(pilot, lambda: "rejoin" in screen.last_result, timeout_s=30.0, what="rejoin ACK")
             assert screen.last_result["rejoin"].ok, screen.last_result["rejoin"].describe()

@@ -30,6 +30,14 @@ MODE_CHANGING_COMMANDS = frozenset({
 _HEARTBEAT_SLACK_S = 1.5  # a heartbeat period (1 Hz) and its delivery
 
 
+def _keeps_offboard(command: int, p: Sequence[float]) -> bool:
+    """A mode-changing command that asks for OFFBOARD itself, or arms: a vehicle that drops out of
+    OFFBOARD after it did not do so on our request, and its loss must still be reported."""
+    if command == MavCmd.DO_SET_MODE:
+        return int(p[1]) == FlightMode.OFFBOARD.main
+    return command == MavCmd.COMPONENT_ARM_DISARM and p[0] == 1.0
+
+
 @dataclass(frozen=True, slots=True)
 class CommandResult:
     sysid: int
@@ -71,7 +79,7 @@ class Commands:
         attempts = core.config.command_attempts if attempts is None else attempts
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
         our_sys, our_comp = core.config.system_id, core.config.component_id
-        if command in MODE_CHANGING_COMMANDS:
+        if command in MODE_CHANGING_COMMANDS and not _keeps_offboard(int(command), p):
             rec.mode_change_ours_until_s = max(rec.mode_change_ours_until_s,
                                                t0 + attempts * timeout_s + _HEARTBEAT_SLACK_S)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 import statistics
 
 import numpy as np
@@ -225,5 +226,17 @@ async def test_leaving_offboard_is_a_loss_only_when_this_gcs_did_not_ask_for_it(
             assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.AUTO_LOITER, 5.0)
             assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND"]
             assert "AUTO_LOITER" in kinds(EventKind.MODE)
+            # asking for OFFBOARD is no request to leave it: a drop right after is a loss
+            rec = link.record(11)
+            assert rec is not None
+            hold_until_s = rec.mode_change_ours_until_s
+            assert math.isfinite(hold_until_s)
+            await link.clock.sleep_until(hold_until_s)  # the HOLD's window is over
+            assert (await link.set_mode(11, FlightMode.OFFBOARD)).ok
+            assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.OFFBOARD, 5.0)
+            assert rec.mode_change_ours_until_s == hold_until_s  # the OFFBOARD request marked nothing
+            p.custom_mode = int(FlightMode.AUTO_RTL)
+            assert await _wait_for(lambda: len(kinds(EventKind.OFFBOARD_LOST)) == 2, 5.0)
+            assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND", "AUTO_RTL"]
         finally:
             p.close()

@@ -150,7 +150,9 @@ async def test_duplicate_sysid_is_flagged_and_never_commanded() -> None:
 
 
 async def test_offboard_stream_rate_and_frame() -> None:
-    async with Link(config(offboard_rate_hz=20.0), clock=RealClock(FAST), reference=REF) as link:
+    # at real time, not FAST: the rate is checked on wall-clock sends, and the timer keeps it
+    # only while it wakes within half its grain (6.25 ms here, 1.6 ms at 4x: a loaded box missed that)
+    async with Link(config(offboard_rate_hz=20.0), clock=RealClock(1.0), reference=REF) as link:
         p = await peer(link, 6, at(0.0, 10.0))
         try:
             await link.wait_for_vehicles(sysids=[6], aligned=True, timeout_s=5.0)

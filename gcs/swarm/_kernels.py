@@ -126,6 +126,43 @@ def _near_buckets(cx: int, cy: int, cz: int, mask: int, buckets: np.ndarray) -> 
     return nbk
 
 
+@njit(cache=True)
+def _grid_ranges(cx, cy, z0, z1, reach, dims, start, t, ranges):
+    """The row ranges of a dense grid (rows in cell-key order) that hold pairs (t, s > t) of the
+    agent in column (cx, cy): the columns within ``reach``, cells z0..z1 down each. Rows > t are
+    exactly the pairs not yet seen, and the columns before t's (x < cx, or x == cx and y < cy)
+    hold none of them. Returns how many ranges were written."""
+    ny = dims[1]
+    nz = dims[2]
+    nr = 0
+    for x in range(cx, min(cx + reach + 1, dims[0])):
+        for y in range(cy if x == cx else max(cy - reach, 0), min(cy + reach + 1, ny)):
+            base = (x * ny + y) * nz
+            s0 = max(start[base + z0], t + 1)
+            s1 = start[base + z1 + 1]
+            if s0 < s1:
+                ranges[nr, 0] = np.uint64(s0)
+                ranges[nr, 1] = np.uint64(s1)
+                nr += 1
+    return nr
+
+
+@njit(cache=True)
+def _bucket_ranges(cx, cy, cz, mask, buckets, start, t, ranges):
+    """The row ranges of a spatial hash (rows in bucket order: a bucket is a contiguous run)
+    that hold pairs (t, s > t) around cell (cx, cy, cz). Returns how many were written."""
+    nbk = _near_buckets(cx, cy, cz, mask, buckets)
+    nr = 0
+    for q in range(nbk):
+        b = buckets[q]
+        s0 = max(start[b], t + 1)
+        if s0 < start[b + 1]:
+            ranges[nr, 0] = np.uint64(s0)
+            ranges[nr, 1] = np.uint64(start[b + 1])
+            nr += 1
+    return nr
+
+
 # ----------------------------------------------------------------------------- Couzin
 #
 # The zone sums are accumulated in 64-bit fixed point (2**-40 per unit): integer addition is
@@ -444,7 +481,6 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         sp = _gather(pos, unit_h, order)
         qh = _quantise(sp)
         acc = np.zeros((m_all, 12), dtype=np.int64)
-        ny = dims[1]
         nz = dims[2]
         ranges = np.empty((25, 2), dtype=np.uint64)  # (2 * reach + 1)^2 columns at most
         for t in range(m_all):
@@ -452,19 +488,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
             cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
             z0 = max(cz - zreach, 0)
             z1 = min(cz + zreach, nz - 1)
-            nr = 0
-            # rows are sorted by cell key, so rows > t are exactly the pairs not yet seen:
-            # the columns before t's (x < cx, or x == cx and y < cy) hold none of them
-            for x in range(cx, min(cx + reach + 1, dims[0])):
-                y0 = cy if x == cx else max(cy - reach, 0)
-                for y in range(y0, min(cy + reach + 1, ny)):
-                    base = (x * ny + y) * nz
-                    s0 = max(start[base + z0], t + 1)
-                    s1 = start[base + z1 + 1]
-                    if s0 < s1:
-                        ranges[nr, 0] = np.uint64(s0)
-                        ranges[nr, 1] = np.uint64(s1)
-                        nr += 1
+            nr = _grid_ranges(cx, cy, z0, z1, reach, dims, start, t, ranges)
             close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
         _finish_all(order, acc, unit_h, include_self, normalise, out)
         return close
@@ -480,15 +504,7 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
     ranges = np.empty((27, 2), dtype=np.uint64)
     for t in range(m_all):
         i = horder[t]
-        nbk = _near_buckets(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets)
-        nr = 0
-        for q in range(nbk):
-            b = buckets[q]
-            s0 = max(hstart[b], t + 1)
-            if s0 < hstart[b + 1]:
-                ranges[nr, 0] = np.uint64(s0)
-                ranges[nr, 1] = np.uint64(hstart[b + 1])
-                nr += 1
+        nr = _bucket_ranges(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets, hstart, t, ranges)
         close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
     _finish_all(horder, acc, unit_h, include_self, normalise, out)
     return close
@@ -773,30 +789,10 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
     for t in range(m):
         i = order[t]
         cx, cy, cz = cells[i, 0], cells[i, 1], cells[i, 2]
-        nr = 0
-        if mask < 0:  # dense grid, rows in cell-key order: rows > t are the pairs not yet seen
-            ny = dims[1]  # (and the columns before t's, x < cx or x == cx and y < cy, hold none)
-            nz = dims[2]
-            z0 = max(cz - 1, 0)
-            z1 = min(cz + 1, nz - 1)
-            for x in range(cx, min(cx + 2, dims[0])):
-                for y in range(cy if x == cx else max(cy - 1, 0), min(cy + 2, ny)):
-                    base = (x * ny + y) * nz
-                    s0 = max(start[base + z0], t + 1)
-                    s1 = start[base + z1 + 1]
-                    if s0 < s1:
-                        ranges[nr, 0] = np.uint64(s0)
-                        ranges[nr, 1] = np.uint64(s1)
-                        nr += 1
-        else:  # hash: rows in bucket order, a bucket is a contiguous run
-            nbk = _near_buckets(cx, cy, cz, mask, buckets)
-            for q in range(nbk):
-                b = buckets[q]
-                s0 = max(start[b], t + 1)
-                if s0 < start[b + 1]:
-                    ranges[nr, 0] = np.uint64(s0)
-                    ranges[nr, 1] = np.uint64(start[b + 1])
-                    nr += 1
+        if mask < 0:  # dense grid: the 3x3x3 cells around t's, rows > t only
+            nr = _grid_ranges(cx, cy, max(cz - 1, 0), min(cz + 1, dims[2] - 1), 1, dims, start, t, ranges)
+        else:
+            nr = _bucket_ranges(cx, cy, cz, mask, buckets, start, t, ranges)
         kt = rows[t]
         px, py, pz = sp[t, 0], sp[t, 1], sp[t, 2]
         for r in range(nr):

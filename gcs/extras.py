@@ -16,6 +16,7 @@ __all__ = ["EXTRA_OF_MODULE", "MissingExtra", "extra_hint", "missing_extra", "re
 # top-level module -> the extra that installs it
 EXTRA_OF_MODULE: dict[str, str] = {
     "openvr": "vr",
+    "evdev": "gamepad",
     "dask": "cluster",
     "distributed": "cluster",
     "matplotlib": "plots",

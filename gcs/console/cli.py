@@ -35,7 +35,8 @@ from .port import GcsPort, GcsPortConfig, PortStatus, QuitPolicy, SourceTap, Web
 from .proc_port import ProcessPort
 from .screens.main import ConsoleSettings
 
-OPERATOR_KINDS = ("keyboard", "openvr", "replay", "canyon", "pulse", "hold", "none")
+OPERATOR_KINDS = ("keyboard", "gamepad", "webxr", "openvr", "replay", "canyon", "pulse", "hold", "none")
+BROWSER_KINDS = ("gamepad", "webxr")  # read in the 3-D view's page: need --web
 
 
 class BadInput(ValueError):
@@ -50,7 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="attach to vehicles already running on PX4 SITL's ports (ours or PX4's)")
     parser.add_argument("--model", choices=["f450", "point"], default="f450", help="embedded vehicles' model")
     parser.add_argument("--operator", nargs="+", metavar="KIND", default=None,
-                        help="who steers: keyboard (default), openvr, replay FILE, canyon, pulse, hold, none")
+                        help="who steers: keyboard (default), gamepad (in the --web page), gamepad evdev [DEVICE] "
+                             "(a pad on this host), webxr (--web), openvr, replay FILE, canyon, pulse, hold, none")
     parser.add_argument("--scenario", type=Path, default=None,
                         help="take the swarm parameters, environment, tuning and operator from this file")
     parser.add_argument("--speed-factor", type=float, default=1.0, help="simulated time per wall-clock time")
@@ -94,11 +96,16 @@ def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] 
         if len(rest) != 1:
             raise BadInput("--operator replay: expected one FILE (a .jsonl recording)")
         return {"kind": "replay", "file": rest[0]}
-    if rest:
+    extra: dict[str, Any] = {}
+    if kind == "gamepad" and rest:
+        if rest[0] != "evdev" or len(rest) > 2:
+            raise BadInput("--operator gamepad: expected nothing (the pad in the --web page) or 'evdev [DEVICE]'")
+        extra = {"input": "evdev", "device": rest[1] if len(rest) == 2 else ""}
+    elif rest:
         raise BadInput(f"--operator {kind}: takes no further value, got {' '.join(rest)!r}")
     if scenario_operator and scenario_operator.get("kind") == kind:
-        return dict(scenario_operator)
-    return {"kind": kind}
+        return {**scenario_operator, **extra}
+    return {"kind": kind, **extra}
 
 
 def _link_options(args: argparse.Namespace) -> LinkOptions:
@@ -137,6 +144,9 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     tuning = scenario.tuning if scenario else Tuning(5.0, 1.0, 0.5)
     seed = args.seed if args.seed is not None else int(scenario.values.get("run.seed", 0)) if scenario else 0
     op_cfg = operator_config(args.operator, dict(scenario.operator) if scenario else None)
+    if op_cfg["kind"] in BROWSER_KINDS and op_cfg.get("input", "browser") == "browser" and not args.web:
+        raise BadInput(f"--operator {op_cfg['kind']}: read in the 3-D view's page: add --web"
+                       + (" (or --operator gamepad evdev for a pad on this host)" if op_cfg["kind"] == "gamepad" else ""))
     source = None
     if op_cfg["kind"] != "none":
         from vr_input import OperatorConfigError, SourceUnavailableError, make_source

@@ -32,7 +32,7 @@ from px4_contract import DEFAULT_HOME
 from .server import is_loopback, start_web
 from .tls import TlsError, add_tls_arguments, tls_from_args
 
-OPERATORS = ("webxr", "none", "hold", "canyon", "openvr")
+OPERATORS = ("webxr", "gamepad", "none", "hold", "canyon", "openvr")
 
 
 class BadInput(ValueError):
@@ -48,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, default=None,
                         help="take the swarm parameters, environment (walls, geofence) and tuning from this file")
     parser.add_argument("--operator", choices=OPERATORS, default="webxr",
-                        help="who steers (default webxr: the page's XR controllers)")
+                        help="who steers (default webxr: the page's XR controllers; gamepad: a pad in the page)")
     parser.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="needed to bind beyond loopback; control then needs the printed token")

@@ -31,7 +31,7 @@ __all__ = [
 
 PROTOCOL = "swarmgcs-web/1"
 MAX_MESSAGE_BYTES = 16 * 1024  # a client message longer than this closes its connection (1009)
-CONTROL_TYPES = frozenset({"xr", "xr_release"})  # need the token when the server is bound beyond loopback
+CONTROL_TYPES = frozenset({"xr", "xr_release", "gamepad", "gamepad_release"})  # need the token when the server is bound beyond loopback
 CLIENT_TYPES = CONTROL_TYPES | {"auth", "ping"}
 
 

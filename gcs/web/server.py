@@ -8,33 +8,30 @@
 Frames go out at ``rate_hz`` on the server's own timer (the loop ticks at 1/tau, 10 Hz by
 default; each frame takes the fleet as it is at that moment and the loop's latest snapshot). Each
 page has a one-slot outbox: a slow page skips to the newest frame, it never holds up the loop or
-the other pages. Bound to loopback, control messages need no token; bound to any other address
-(which needs ``allow_remote=True``) they need the random token, and those without it are refused
-and counted. Pages on a foreign Origin are refused at the handshake (a web site the operator
-visits must not be able to drive the swarm through ``ws://127.0.0.1``).
+the other pages. Who may connect and steer is ``gcs.web.policy`` (bind, Origin, token, rate); where a control
+message goes is ``gcs.web.inputs`` (``xr`` to the WebXR source, ``gamepad`` to the browser
+gamepad source); the page's files are ``gcs.web.static_files``. This module runs the server:
+its lifecycle, the frame timer and each page's WebSocket.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import hmac
-import ipaddress
 import logging
-import secrets
 import ssl
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
 
 from aiohttp import WSCloseCode, WSMsgType, web
 
 from gcs.resources import data_path
 from gcs.types import ControllerPair, Environment
 
+from .inputs import InputRouter, find_input
+from .policy import MAX_CLIENTS, AccessPolicy, RateBucket, is_loopback
 from .protocol import (
     MAX_MESSAGE_BYTES,
     ClientMessage,
@@ -45,50 +42,13 @@ from .protocol import (
     parse_client_message,
     scene_message,
 )
+from .static_files import NOT_BUILT_PAGE, StaticFiles
+from .stats import WebStats
 
-__all__ = ["DEFAULT_DIST", "WebServer", "WebServerHandle", "WebStats", "is_loopback", "start_web"]
+__all__ = ["DEFAULT_DIST", "NOT_BUILT_PAGE", "WebServer", "WebServerHandle", "WebStats", "is_loopback", "start_web"]
 
 DEFAULT_DIST = data_path("gcs.web", "static")  # package data, built by scripts/build-web.sh
-MAX_CLIENTS = 16
 log = logging.getLogger(__name__)
-MAX_XR_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120)
-
-NOT_BUILT_PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>swarmgcs view: not built</title></head>
-<body style="font-family:sans-serif;max-width:40em;margin:3em auto">
-<h1>The 3-D view's bundle was not built</h1>
-<p>The server is running (its WebSocket at <code>/ws</code> works), but <code>{dist}</code> holds no
-<code>index.html</code>. Building it needs Node.js and npm: run <code>make test</code> or
-<code>make demo</code> (they build it when npm is there), or by hand
-<code>cd web &amp;&amp; npm ci &amp;&amp; npm run build</code>.</p>
-<p id="swarmgcs-not-built">bundle missing</p></body></html>
-"""
-
-
-def is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-@dataclass
-class WebStats:
-    connections: int = 0  # accepted since start
-    clients: int = 0  # open now
-    frames_built: int = 0
-    frames_sent: int = 0
-    malformed: int = 0  # not JSON, not an object, unknown type, bad fields
-    oversized: int = 0  # longer than MAX_MESSAGE_BYTES (the page is disconnected)
-    refused_control: int = 0  # control without the token (bound beyond loopback)
-    refused_origin: int = 0  # handshake from a foreign Origin
-    refused_full: int = 0  # handshake beyond MAX_CLIENTS
-    xr_accepted: int = 0
-    xr_rejected: int = 0  # xr messages that failed validation (also counted in malformed)
-    xr_busy: int = 0  # xr from a second page while another owns the input
-    xr_rate_limited: int = 0
-    xr_unavailable: int = 0  # xr while the loop's operator is not webxr
 
 
 class _Client:
@@ -97,59 +57,40 @@ class _Client:
         self.authorised = authorised
         self.outbox: str | None = None
         self.wake = asyncio.Event()
-        self.bucket = float(MAX_XR_PER_S)
-        self.bucket_t = time.monotonic()
+        self.bucket = RateBucket()  # control messages per second (policy.MAX_CONTROL_PER_S)
 
     def offer(self, text: str) -> None:
         self.outbox = text  # one slot: the newest frame replaces an unsent one
         self.wake.set()
 
-    def take_token(self) -> bool:
-        now = time.monotonic()
-        self.bucket = min(float(MAX_XR_PER_S), self.bucket + (now - self.bucket_t) * MAX_XR_PER_S)
-        self.bucket_t = now
-        if self.bucket < 1.0:
-            return False
-        self.bucket -= 1.0
-        return True
-
-
-def _find_webxr(source: Any) -> Any:
-    """The WebXR source behind the loop's source (the console wraps sources in taps)."""
-    for _ in range(4):
-        if source is None:
-            return None
-        if getattr(source, "name", None) == "webxr" and hasattr(source, "push"):
-            return source
-        source = getattr(source, "source", None)
-    return None
-
 
 class WebServer:
     def __init__(self, gcs: Any, *, host: str = "127.0.0.1", port: int = 8765, token: str | None = None,
-                 environment: Environment | None = None, webxr: Any = None, allow_remote: bool = False,
-                 rate_hz: float = 30.0, dist_dir: Path | None = None,
+                 environment: Environment | None = None, webxr: Any = None, gamepad: Any = None,
+                 allow_remote: bool = False, rate_hz: float = 30.0, dist_dir: Path | None = None,
                  pair_provider: Callable[[], ControllerPair | None] | None = None,
                  operator_kind: str | None = None, ssl_context: ssl.SSLContext | None = None) -> None:
-        if not is_loopback(host) and not allow_remote:
-            raise ValueError(f"binding {host!r} (beyond loopback) needs allow_remote=True (swarmgcs view --allow-remote)")
+        self.policy = AccessPolicy(host, token, allow_remote)  # raises ValueError beyond loopback without allow_remote
         if not 1.0 <= rate_hz <= 120.0:
             raise ValueError(f"rate_hz must be in [1, 120], got {rate_hz!r}")
         self.gcs = gcs
         self.host, self.port = host, port
-        self.loopback = is_loopback(host)
-        self.token = token if token is not None else (None if self.loopback else secrets.token_urlsafe(18))
+        self.loopback = self.policy.loopback
+        self.token = self.policy.token
         loop_obj = getattr(gcs, "loop", None)
         self.environment = environment if environment is not None else getattr(loop_obj, "environment", Environment())
-        self.webxr = webxr if webxr is not None else _find_webxr(getattr(loop_obj, "source", None))
         src = getattr(loop_obj, "source", None)
-        self.operator_kind = operator_kind or ("webxr" if self.webxr is not None else
-                                               str(getattr(src, "kind", getattr(src, "name", "none"))))
+        self.webxr = webxr if webxr is not None else find_input(src, "webxr")
+        self.gamepad = gamepad if gamepad is not None else find_input(src, "gamepad")
+        live_input = "webxr" if self.webxr is not None else "gamepad" if self.gamepad is not None else None
+        self.operator_kind = operator_kind or live_input or str(getattr(src, "kind", getattr(src, "name", "none")))
         self.rate_hz = rate_hz
-        self.dist_dir = dist_dir if dist_dir is not None else DEFAULT_DIST
+        self.files = StaticFiles(dist_dir if dist_dir is not None else DEFAULT_DIST)
+        self.dist_dir = self.files.dist_dir
         self.ssl_context = ssl_context  # HTTPS and WSS (gcs/web/tls.py) when set
         self._pair_provider = pair_provider
         self.stats = WebStats()
+        self.inputs = InputRouter(self.stats, self.operator_kind, {"webxr": self.webxr, "gamepad": self.gamepad})
         self._clients: set[_Client] = set()
         self._runner: web.AppRunner | None = None
         self._frame_task: asyncio.Task[None] | None = None
@@ -160,8 +101,7 @@ class WebServer:
     async def start(self) -> None:
         app = web.Application(client_max_size=MAX_MESSAGE_BYTES)
         app.router.add_get("/ws", self._ws_handler)
-        app.router.add_get("/", self._index)
-        app.router.add_get("/{name}", self._asset)
+        self.files.add_routes(app)
         self._runner = web.AppRunner(app, access_log=None, handle_signals=False)
         await self._runner.setup()
         site = web.TCPSite(self._runner, self.host, self.port, ssl_context=self.ssl_context)
@@ -192,42 +132,26 @@ class WebServer:
 
     @property
     def bundle_built(self) -> bool:
-        return (self.dist_dir / "index.html").is_file()
-
-    # ------------------------------------------------------------------ HTTP
-    def _headers(self) -> dict[str, str]:
-        return {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff",
-                "Content-Security-Policy": "default-src 'self'; connect-src 'self' ws: wss:; "
-                                           "style-src 'self' 'unsafe-inline'; img-src 'self' data:"}
-
-    async def _index(self, request: web.Request) -> web.StreamResponse:
-        page = self.dist_dir / "index.html"
-        if not page.is_file():
-            return web.Response(text=NOT_BUILT_PAGE.format(dist=self.dist_dir), content_type="text/html",
-                                headers=self._headers())
-        return web.FileResponse(page, headers=self._headers())
-
-    async def _asset(self, request: web.Request) -> web.StreamResponse:
-        name = request.match_info["name"]
-        path = (self.dist_dir / name).resolve()
-        if path.parent != self.dist_dir.resolve() or not path.is_file() or name.startswith("."):
-            raise web.HTTPNotFound()
-        return web.FileResponse(path, headers=self._headers())
+        return self.files.built
 
     # ------------------------------------------------------------------ frames
     def _pair(self) -> ControllerPair | None:
         if self._pair_provider is not None:
             return self._pair_provider()
-        if self.webxr is not None and self.webxr.last_pair is not None:
-            return self.webxr.last_pair
+        for sink in (self.webxr, self.gamepad):
+            if sink is not None and sink.last_pair is not None:
+                return sink.last_pair
         loop_obj = getattr(self.gcs, "loop", None)
         return getattr(loop_obj, "last_pair", None)
 
     def _operator(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"kind": self.operator_kind, "xr_live": False, "calibration": None}
+        out: dict[str, Any] = {"kind": self.operator_kind, "xr_live": False, "calibration": None, "pad_live": False}
         if self.webxr is not None:
             out["xr_live"] = bool(self.webxr.live)
             out["calibration"] = calibration_message(self.webxr.calibration, self.webxr.last_anchor_ned)
+        if self.gamepad is not None:
+            out["pad_live"] = bool(self.gamepad.live)
+            out["pad"] = {h: self.gamepad.hand_state(h) for h in ("left", "right")}
         return out
 
     def build_frame(self) -> str:
@@ -270,21 +194,8 @@ class WebServer:
             self.stats.frames_sent += 1
 
     # ------------------------------------------------------------------ WebSocket
-    def _origin_ok(self, request: web.Request) -> bool:
-        origin = request.headers.get("Origin")
-        if origin is None:  # not a browser (tests, tools): nothing to protect against here
-            return True
-        try:
-            netloc = urlsplit(origin).netloc
-        except ValueError:
-            return False
-        return netloc == request.host
-
-    def _token_ok(self, token: Any) -> bool:
-        return isinstance(token, str) and self.token is not None and hmac.compare_digest(token, self.token)
-
     async def _ws_handler(self, request: web.Request) -> web.StreamResponse:
-        if not self._origin_ok(request):
+        if not self.policy.origin_ok(request.headers.get("Origin"), request.host):
             self.stats.refused_origin += 1
             raise web.HTTPForbidden(text="foreign origin")
         if len(self._clients) >= MAX_CLIENTS:
@@ -292,7 +203,7 @@ class WebServer:
             raise web.HTTPServiceUnavailable(text="too many pages")
         ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE_BYTES, heartbeat=10.0)
         await ws.prepare(request)
-        authorised = self.token is None or self._token_ok(request.query.get("token"))
+        authorised = self.policy.authorised(request.query.get("token"))
         c = _Client(ws, authorised)
         self._clients.add(c)
         self.stats.connections += 1
@@ -300,7 +211,8 @@ class WebServer:
         sender = asyncio.ensure_future(self._sender(c))
         try:
             await ws.send_str(dumps(scene_message(self.environment, self.gcs.params, operator_kind=self.operator_kind,
-                                                  control_needs_token=self.token is not None, authorised=authorised,
+                                                  control_needs_token=self.policy.control_needs_token,
+                                                  authorised=authorised,
                                                   rate_hz=self.rate_hz)))
             c.offer(self.build_frame())
             async for msg in ws:
@@ -319,8 +231,7 @@ class WebServer:
             c.wake.set()
             sender.cancel()
             await asyncio.gather(sender, return_exceptions=True)
-            if self.webxr is not None:
-                self.webxr.release(owner=c)
+            self.inputs.release_all(owner=c)
         return ws
 
     async def _error(self, c: _Client, code: str, detail: str) -> None:
@@ -347,45 +258,19 @@ class WebServer:
                     msg.body.get("t_ms"), (int, float)) else None}))
             return
         if msg.type == "auth":
-            c.authorised = self.token is None or self._token_ok(msg.body.get("token"))
+            c.authorised = self.policy.authorised(msg.body.get("token"))
             if not c.authorised:
                 self.stats.refused_control += 1
             with contextlib.suppress(ConnectionError, RuntimeError):
                 await c.ws.send_str(dumps({"type": "auth", "ok": c.authorised}))
             return
-        if msg.is_control and not (c.authorised or self._token_ok(msg.body.get("token"))):
+        if msg.is_control and not (c.authorised or self.policy.token_ok(msg.body.get("token"))):
             self.stats.refused_control += 1
             await self._error(c, "unauthorised", f"{msg.type} needs the access token printed at start")
             return
-        if msg.type == "xr_release":
-            if self.webxr is not None:
-                self.webxr.release(owner=c)
-            return
-        if msg.type == "xr":
-            await self._xr(c, msg)
-
-    async def _xr(self, c: _Client, msg: ClientMessage) -> None:
-        from vr_input.webxr import XrMessageError, parse_xr_message
-
-        if self.webxr is None:
-            self.stats.xr_unavailable += 1
-            await self._error(c, "no_webxr_operator", f"the loop's operator is {self.operator_kind!r}, not webxr")
-            return
-        if not c.take_token():
-            self.stats.xr_rate_limited += 1
-            return
-        try:
-            xr = parse_xr_message(msg.body)
-        except XrMessageError as exc:
-            self.stats.malformed += 1
-            self.stats.xr_rejected += 1
-            await self._error(c, "malformed", str(exc))
-            return
-        if self.webxr.push(xr, owner=c):
-            self.stats.xr_accepted += 1
-        else:
-            self.stats.xr_busy += 1
-            await self._error(c, "busy", "another page holds the XR input")
+        refusal = self.inputs.handle(c, msg.type, msg.body, c.bucket)
+        if refusal is not None:
+            await self._error(c, *refusal)
 
 
 @dataclass
@@ -418,8 +303,8 @@ class WebServerHandle:
 
 
 async def start_web(gcs: Any, host: str = "127.0.0.1", port: int = 8765, token: str | None = None, *,
-                    environment: Environment | None = None, webxr: Any = None, allow_remote: bool = False,
-                    rate_hz: float = 30.0, dist_dir: Path | None = None,
+                    environment: Environment | None = None, webxr: Any = None, gamepad: Any = None,
+                    allow_remote: bool = False, rate_hz: float = 30.0, dist_dir: Path | None = None,
                     pair_provider: Callable[[], ControllerPair | None] | None = None,
                     operator_kind: str | None = None, ssl_context: ssl.SSLContext | None = None) -> WebServerHandle:
     """Serve the 3-D view for ``gcs`` (a ``gcs.loop.Gcs``) on the running asyncio loop.
@@ -427,11 +312,12 @@ async def start_web(gcs: Any, host: str = "127.0.0.1", port: int = 8765, token: 
     Call it on the loop that runs ``gcs`` (from another thread:
     ``asyncio.run_coroutine_threadsafe(start_web(...), gcs_loop).result()``). ``token`` None:
     none on loopback, a random one beyond it. ``webxr``: the ``WebXRSource`` that ``xr``
-    messages feed (None: found behind the loop's source when its kind is webxr).
+    messages feed, ``gamepad``: the ``GamepadSource`` that ``gamepad`` messages feed (None:
+    found behind the loop's source when it is one).
     ``port=0`` picks a free port (``handle.port``). ``ssl_context``: serve HTTPS and WSS
     (``gcs.web.tls.server_context``).
     """
-    server = WebServer(gcs, host=host, port=port, token=token, environment=environment, webxr=webxr,
+    server = WebServer(gcs, host=host, port=port, token=token, environment=environment, webxr=webxr, gamepad=gamepad,
                        allow_remote=allow_remote, rate_hz=rate_hz, dist_dir=dist_dir, pair_provider=pair_provider,
                        operator_kind=operator_kind, ssl_context=ssl_context)
     await server.start()

@@ -83,12 +83,7 @@ class Stack:
         return self.call(lambda: self.ensure_swarm(min_members), 40.0)
 
     async def down(self) -> None:
-        if self.web is not None:
-            await self.web.close()
-        if self.gcs is not None:
-            await self.gcs.close()
-        if self.vehicles is not None:
-            await self.vehicles.stop()
+        await stop_all(self.web, self.gcs, self.vehicles)
 
     def close(self) -> None:
         try:
@@ -97,6 +92,16 @@ class Stack:
             self.loop.call_soon_threadsafe(self.loop.stop)
             self.thread.join(10.0)
             shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+async def stop_all(web: Any, gcs: Any, vehicles: Any) -> None:
+    """The server, then the loop, then the vehicles (each that was started)."""
+    if web is not None:
+        await web.close()
+    if gcs is not None:
+        await gcs.close()
+    if vehicles is not None:
+        await vehicles.stop()
 
 
 async def wait_until(predicate: Callable[[], Any], timeout_s: float, what: str, poll_s: float = 0.02) -> Any:

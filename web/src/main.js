@@ -5,6 +5,7 @@ import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 import { trackingFromWorld, nedToThree } from "./frames.js";
 import { SwarmScene } from "./scene.js";
 import { XrSession, xrMessage } from "./xr.js";
+import { PadPoller } from "./gamepad.js";
 
 const $ = (id) => document.getElementById(id);
 const fmt = (x, d = 2) => (x === null || x === undefined ? "–" : Number(x).toFixed(d));
@@ -12,7 +13,7 @@ const diag = (m) => (m ? (m[0][0] === m[1][1] && m[1][1] === m[2][2] ? fmt(m[0][
 
 const token = new URLSearchParams(location.search).get("token");
 const state = { connected: false, frames: 0, lastSeq: 0, vehicleObjects: 0, fps: 0, scene: null, errors: [],
-  webgl: false, inXr: false, sentXr: 0 };
+  webgl: false, inXr: false, sentXr: 0, sentPad: 0, padNote: "" };
 window.swarmgcs = state;
 
 const world = new SwarmScene();
@@ -90,9 +91,17 @@ function conn(text, ok) {
   el.className = ok ? "ok" : "bad";
 }
 
+const pads = new PadPoller(send, ({ note }) => {
+  state.sentPad = pads.sent;
+  state.padNote = note;
+  $("hud-pad").textContent = note || "sending";
+  $("hud-pad").className = note ? "bad" : "ok";
+});
+
 function onScene(msg) {
   world.setEnvironment(msg.environment);
   state.sceneMsg = msg;
+  if (msg.operator_kind === "gamepad") { $("hud-pad-row").hidden = false; pads.start(); }
   if (msg.control_needs_token && !msg.authorised) $("hud-note").textContent = "view only: no valid access token in this page's address";
 }
 
@@ -124,7 +133,8 @@ function hud(f) {
   link.className = l.ok === l.vehicles && l.vehicles > 0 ? "ok" : "bad";
   $("hud-members").textContent = f.swarm_running ? `${f.metrics.members} flying` : "not started";
   const op = f.operator;
-  $("hud-op").textContent = op.kind + (op.kind === "webxr" ? (op.xr_live ? " (live)" : " (idle)") : "");
+  $("hud-op").textContent = op.kind + (op.kind === "webxr" ? (op.xr_live ? " (live)" : " (idle)")
+    : op.kind === "gamepad" ? (op.pad_live ? " (live)" : " (idle)") : "");
   $("hud-sep").textContent = f.metrics.min_separation_m === null ? "–" : `${fmt(f.metrics.min_separation_m, 1)} m`;
 }
 

@@ -16,6 +16,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from gcs.loop.ticklog import tuning_record
 from gcs.types import CouzinParams, Tuning
 
 __all__ = ["OperatorLog", "settings_record"]
@@ -30,9 +31,8 @@ def _clean(v: Any) -> Any:
 
 
 def settings_record(tuning: Tuning, params: CouzinParams) -> dict[str, Any]:
-    return {"alpha": tuning.alpha, "K_diag": np.diag(tuning.K).round(6).tolist(),
-            "B_diag": np.diag(tuning.B).round(6).tolist(), "dr_o": params.dr_o, "dr_a": params.dr_a,
-            "speed_m_s": params.speed_m_s}
+    """Every influence key (``tuning_record``) and the Couzin fields the console edits."""
+    return {**tuning_record(tuning), "dr_o": params.dr_o, "dr_a": params.dr_a, "speed_m_s": params.speed_m_s}
 
 
 class OperatorLog:

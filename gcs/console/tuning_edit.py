@@ -8,6 +8,7 @@ and changes nothing.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ import numpy as np
 from gcs.types import CouzinParams, Tuning
 
 __all__ = ["FIELDS", "PRESETS", "Change", "FieldSpec", "InvalidValue", "Settings", "TuningEditor",
-           "field_value", "parse_value", "with_value"]
+           "field_value", "influence_fields", "parse_value", "with_value"]
 
 
 class InvalidValue(ValueError):
@@ -41,22 +42,62 @@ class FieldSpec:
     minimum: float
     maximum: float
     unit: str = ""
+    optional: bool = False  # 0 means "not set" (None): e.g. u_max = 0 is no limit
+    choices: tuple[str, ...] = ()  # a choice field (an enum): steps cycle through these
+
+    def text(self, value: float) -> str:
+        """How the panel shows a value of this field."""
+        if self.choices:
+            return self.choices[int(value)]
+        if self.optional and value == 0.0:
+            return "off"
+        return f"{value:.3g}"
 
 
-FIELDS: tuple[FieldSpec, ...] = (
-    FieldSpec("alpha", "α", "tuning", 0.1, 1.0, 0.0, 100.0),
-    FieldSpec("K_n", "K nn", "tuning", 0.05, 0.5, 0.0, 100.0, "1/m"),
-    FieldSpec("K_e", "K ee", "tuning", 0.05, 0.5, 0.0, 100.0, "1/m"),
-    FieldSpec("K_d", "K dd", "tuning", 0.05, 0.5, 0.0, 100.0, "1/m"),
-    FieldSpec("B_n", "B nn", "tuning", 0.05, 0.5, 0.0, 100.0, "s/m"),
-    FieldSpec("B_e", "B ee", "tuning", 0.05, 0.5, 0.0, 100.0, "s/m"),
-    FieldSpec("B_d", "B dd", "tuning", 0.05, 0.5, 0.0, 100.0, "s/m"),
+# the influence keys the console knows how to step; any other field of ``Tuning`` (a key the
+# science adds) is editable too, with GENERIC steps and limits and a unit read from its name
+_KNOWN: dict[str, tuple[str, float, float, float, float, str]] = {
+    "alpha": ("α", 0.1, 1.0, 0.0, 100.0, ""),
+    "K": ("K", 0.05, 0.5, 0.0, 100.0, "1/m"),
+    "B": ("B", 0.05, 0.5, 0.0, 100.0, "s/m"),
+    "u_max": ("u_max", 0.05, 0.5, 0.0, 100.0, ""),
+}
+GENERIC = (0.1, 1.0, 0.0, 1000.0)
+_UNITS = (("_m_s", "m/s"), ("_m", "m"), ("_s", "s"), ("_deg", "deg"))
+_AXIS = {"n": 0, "e": 1, "d": 2}
+
+
+def _unit_of(name: str) -> str:
+    return next((u for suffix, u in _UNITS if name.endswith(suffix)), "")
+
+
+def influence_fields() -> tuple[FieldSpec, ...]:
+    """One field per influence key, read off ``Tuning`` itself: a float (or a float that may be
+    None, shown as "off" at 0), a 3x3 matrix (its three diagonal entries) or an enum (a choice).
+    A key added to ``Tuning`` appears here without a change to the console."""
+    sample = Tuning(alpha=0.0)
+    out: list[FieldSpec] = []
+    for f in dataclasses.fields(Tuning):
+        value = getattr(sample, f.name)
+        label, fine, coarse, lo, hi, unit = _KNOWN.get(f.name, (f.name, *GENERIC, _unit_of(f.name)))
+        if isinstance(value, np.ndarray):
+            out.extend(FieldSpec(f"{f.name}_{a}", f"{label} {a}{a}", "tuning", fine, coarse, lo, hi, unit)
+                       for a in _AXIS)
+        elif isinstance(value, enum.Enum):
+            out.append(FieldSpec(f.name, label, "tuning", 1.0, 1.0, 0.0, len(type(value)) - 1.0,
+                                 choices=tuple(str(m.value) for m in type(value))))
+        elif value is None or isinstance(value, (int, float)):
+            out.append(FieldSpec(f.name, label, "tuning", fine, coarse, lo, hi, unit,
+                                 optional="None" in str(f.type)))
+    return tuple(out)
+
+
+FIELDS: tuple[FieldSpec, ...] = influence_fields() + (
     FieldSpec("dr_o", "Δr_o", "params", 0.5, 2.0, 0.0, 100.0, "m"),
     FieldSpec("dr_a", "Δr_a", "params", 0.5, 2.0, 0.0, 100.0, "m"),
     FieldSpec("speed", "speed", "params", 0.1, 1.0, 0.0, 15.0, "m/s"),
 )
 FIELDS_BY_KEY = {f.key: f for f in FIELDS}
-_AXIS = {"n": 0, "e": 1, "d": 2}
 
 # name -> field values. Milling/parallel: Couzin et al. 2002's torus (small orientation zone)
 # and dynamic parallel group (large one), as in scenarios/milling.toml and parallel.toml.
@@ -69,16 +110,25 @@ PRESETS: dict[str, dict[str, float]] = {
 PRESET_KEYS = ("milling", "parallel", "soft", "stiff")  # keys 1..4
 
 
+def _matrix_key(key: str) -> tuple[str, int] | None:
+    name, _, axis = key.rpartition("_")
+    if axis in _AXIS and isinstance(getattr(Tuning(alpha=0.0), name, None), np.ndarray):
+        return name, _AXIS[axis]
+    return None
+
+
 def field_value(settings: Settings, key: str) -> float:
-    if key == "alpha":
-        return settings.tuning.alpha
-    if key[:2] in ("K_", "B_"):
-        m = settings.tuning.K if key[0] == "K" else settings.tuning.B
-        i = _AXIS[key[2]]
-        return float(m[i, i])
-    if key == "speed":
-        return settings.params.speed_m_s
-    return float(getattr(settings.params, key))
+    """The field's value as a number (a choice: its index; an unset optional: 0)."""
+    spec = FIELDS_BY_KEY[key]
+    if spec.target == "params":
+        return settings.params.speed_m_s if key == "speed" else float(getattr(settings.params, key))
+    m = _matrix_key(key)
+    if m is not None:
+        return float(getattr(settings.tuning, m[0])[m[1], m[1]])
+    value = getattr(settings.tuning, key)
+    if spec.choices:
+        return float(spec.choices.index(str(value.value)))
+    return 0.0 if value is None else float(value)
 
 
 def with_value(settings: Settings, key: str, value: float) -> Settings:
@@ -91,25 +141,37 @@ def with_value(settings: Settings, key: str, value: float) -> Settings:
     if not spec.minimum <= value <= spec.maximum:
         raise InvalidValue(f"{spec.label}: {value:g} is out of range [{spec.minimum:g}, {spec.maximum:g}]")
     try:
-        if key == "alpha":
-            return Settings(settings.tuning.with_(alpha=value), settings.params)
-        if key[:2] in ("K_", "B_"):
-            name = key[0]
-            m = np.array(getattr(settings.tuning, name), dtype=float)
-            i = _AXIS[key[2]]
-            m[i, i] = value
-            return Settings(settings.tuning.with_(**{name: m}), settings.params)
-        name = "speed_m_s" if key == "speed" else key
-        return Settings(settings.tuning, dataclasses.replace(settings.params, **{name: value}))
+        if spec.target == "params":
+            name = "speed_m_s" if key == "speed" else key
+            return Settings(settings.tuning, dataclasses.replace(settings.params, **{name: value}))
+        m = _matrix_key(key)
+        if m is not None:
+            matrix = np.array(getattr(settings.tuning, m[0]), dtype=float)
+            matrix[m[1], m[1]] = value
+            new: object = matrix
+            key = m[0]
+        elif spec.choices:
+            if value != int(value):
+                raise InvalidValue(f"{spec.label}: expected one of {', '.join(spec.choices)}")
+            new = type(getattr(settings.tuning, key))(spec.choices[int(value)])
+        else:
+            new = None if (spec.optional and value == 0.0) else value
+        return Settings(dataclasses.replace(settings.tuning, **{key: new}), settings.params)
     except ValueError as exc:  # the types' own validation
+        if isinstance(exc, InvalidValue):
+            raise
         raise InvalidValue(f"{spec.label}: {exc}") from None
 
 
-def parse_value(text: str, label: str = "value") -> float:
+def parse_value(text: str, label: str = "value", choices: tuple[str, ...] = ()) -> float:
+    """A typed value as a number; for a choice field its name (or index) as the index."""
+    if choices and text.strip() in choices:
+        return float(choices.index(text.strip()))
     try:
         value = float(text.strip())
     except ValueError:
-        raise InvalidValue(f"{label}: {text.strip()!r} is not a number") from None
+        expect = f"one of {', '.join(choices)}" if choices else "a number"
+        raise InvalidValue(f"{label}: {text.strip()!r} is not {expect}") from None
     if not math.isfinite(value):
         raise InvalidValue(f"{label}: expected a finite number, got {text.strip()!r}")
     return value
@@ -166,14 +228,15 @@ class TuningEditor:
         spec = FIELDS_BY_KEY[key]
         old = field_value(self.settings, key)
         after = with_value(self.settings, key, value)
-        return self._commit(f"{spec.label} {old:g} → {value:g}", after)
+        return self._commit(f"{spec.label} {spec.text(old)} → {spec.text(value)}", after)
 
     def step(self, key: str, direction: int, *, coarse: bool = False) -> Change:
         spec = FIELDS_BY_KEY[key]
-        step = spec.coarse if coarse else spec.fine
         old = field_value(self.settings, key)
-        new = round(old + direction * step, 6)
-        return self.set(key, new)
+        if spec.choices:  # a choice cycles
+            return self.set(key, float((int(old) + direction) % len(spec.choices)))
+        step = spec.coarse if coarse else spec.fine
+        return self.set(key, round(old + direction * step, 6))
 
     def preset(self, name: str) -> Change:
         if name not in PRESETS:

@@ -125,7 +125,8 @@ class Gcs:
 
     # ---------------------------------------------------------------- tuning
     def set_tuning(self, tuning: Tuning) -> None:
-        self._loop.tuning = tuning
+        """From the next tick on; the change is a ``tuning`` event in the tick log."""
+        self._loop.set_tuning(tuning)
 
     def set_params(self, params: CouzinParams) -> None:
         self._loop.params = params

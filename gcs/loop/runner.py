@@ -10,6 +10,7 @@ starves a vehicle's offboard watchdog.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import time
 from collections.abc import AsyncIterator, Callable
@@ -25,7 +26,7 @@ from gcs.loop._tick_kernel import select_rows
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
-from gcs.loop.ticklog import TickLog
+from gcs.loop.ticklog import TickLog, tuning_changes
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
 from px4_contract import FlightMode
@@ -53,7 +54,7 @@ class LoopConfig:
 class LoopEvent:
     t_s: float
     sysid: int
-    kind: str  # "left_swarm" | "joined_swarm" | "excluded" | "included" | "source_failed" | "tick_failed"
+    kind: str  # "left_swarm" | "joined_swarm" | "excluded" | "included" | "source_failed" | "tick_failed" | "tuning"
     detail: str = ""
 
 
@@ -132,6 +133,16 @@ class SwarmLoop:
     @property
     def excluded(self) -> frozenset[int]:
         return frozenset(self._excluded)
+
+    def set_tuning(self, tuning: Tuning) -> None:
+        """Use ``tuning`` from the next tick on. A change is a ``tuning`` loop event naming every
+        influence key that moved (``{"key": [old, new]}``), so the tick log (``ticks.jsonl``)
+        says which tick it was made before; each tick's line carries the tuning it used."""
+        changes = tuning_changes(self.tuning, tuning)
+        self.tuning = tuning
+        if changes:
+            self._pending_loop_events.append(LoopEvent(self.link.clock.now(), 0, "tuning",
+                                                       json.dumps(changes, separators=(",", ":"))))
 
     def exclude(self, sysids: list[int]) -> None:
         """The operator takes these vehicles out of the swarm until ``include``: from the next tick

@@ -6,6 +6,8 @@ progress. Numbers are rounded (mm, mm/s, 1e-4) to keep 256-vehicle lines small.
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import json
 import math
 from pathlib import Path
@@ -15,7 +17,7 @@ import numpy as np
 
 from gcs.types import ControllerPair, ControllerPose, Tuning
 
-__all__ = ["TickLog"]
+__all__ = ["TickLog", "tuning_changes", "tuning_record"]
 
 
 def _r(a: np.ndarray, nd: int = 3) -> list[Any]:
@@ -25,6 +27,24 @@ def _r(a: np.ndarray, nd: int = 3) -> list[Any]:
 def _pose(p: ControllerPose) -> dict[str, Any]:
     return {"pos_ned": _r(p.pos_ned), "normal_ned": _r(p.normal_ned, 4), "vel_ned": _r(p.vel_ned), "valid": p.valid,
             "engaged": p.engaged, "weight": round(p.weight, 4), "t_s": round(p.t_s, 4)}
+
+
+def tuning_record(tuning: Tuning) -> dict[str, Any]:
+    """Every influence key of ``tuning`` as JSON values (matrices as nested lists, enums by
+    value, unset optionals as null), read off the dataclass: a key the science adds is logged
+    without a change here."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(tuning):
+        v = getattr(tuning, f.name)
+        out[f.name] = (_r(v, 4) if isinstance(v, np.ndarray) else str(v.value) if isinstance(v, enum.Enum)
+                       else v if v is None or isinstance(v, bool) else float(v))
+    return out
+
+
+def tuning_changes(before: Tuning, after: Tuning) -> dict[str, list[Any]]:
+    """key -> [old, new] for every influence key that differs (JSON values)."""
+    a, b = tuning_record(before), tuning_record(after)
+    return {k: [a[k], b[k]] for k in b if a.get(k) != b[k]}
 
 
 class TickLog:
@@ -41,7 +61,7 @@ class TickLog:
             return
         rec: dict[str, Any] = {
             "tick": tick, "t_s": round(t_s, 4),
-            "tuning": {"alpha": tuning.alpha, "K": _r(tuning.K, 4), "B": _r(tuning.B, 4), "sign": str(tuning.sign)},
+            "tuning": tuning_record(tuning),
             "pair": None if pair is None else {"left": _pose(pair.left), "right": _pose(pair.right)},
             "sysid": [int(s) for s in sysids], "member": [bool(m) for m in members],
             "u_ned": _r(u_ned), "d_ned": _r(desired_ned, 4), "vel_sp_ned": _r(vel_sp_ned), "yaw_sp_rad": _r(yaw_sp_rad, 4),

@@ -38,6 +38,12 @@ async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path, port_o
             await wait_for(pilot, lambda: screen.applied_tick is not None and not screen.pending, what="applied")
             await pilot.press("4")  # preset stiff: K = 2 I
             await wait_for(pilot, lambda: port.latest().tuning.K[0, 0] == 2.0, what="K from the preset")
+            # the bound is a field like any other: select it and step it up from "off"
+            from gcs.console.tuning_edit import FIELDS
+
+            screen.editor.selected = next(i for i, f in enumerate(FIELDS) if f.key == "u_max")
+            await pilot.press("right")
+            await wait_for(pilot, lambda: port.latest().tuning.u_max == 0.05, what="u_max in the loop")
             await pilot.press("ctrl+q")
             await wait_for(pilot, lambda: port.closed, timeout_s=30.0, what="port closed")
     finally:
@@ -46,8 +52,14 @@ async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path, port_o
     # the tick log shows the change at the tick the loop took it
     import json
 
-    alphas = [json.loads(line)["tuning"]["alpha"] for line in (tmp_path / "ticks.jsonl").read_text().splitlines()]
+    lines = [json.loads(line) for line in (tmp_path / "ticks.jsonl").read_text().splitlines()]
+    alphas = [line["tuning"]["alpha"] for line in lines]
     assert alphas[0] == 5.0 and 6.2 in alphas
+    assert lines[0]["tuning"]["u_max"] is None and lines[-1]["tuning"]["u_max"] == 0.05
+    # each change is a "tuning" event in the tick log, naming the keys that moved
+    changes = [json.loads(e["detail"]) for line in lines for e in line["events"] if e["kind"] == "tuning"]
+    assert {"alpha": [5.2, 6.2]} in changes and {"u_max": [None, 0.05]} in changes
+    assert any(set(c) == {"K", "B"} for c in changes)
 
 
 async def test_a_loop_that_cannot_start_says_why(tmp_path: Path, port_offset: int) -> None:

@@ -49,6 +49,39 @@ def test_out_of_range_values_are_refused(key: str, value: float) -> None:
     assert ed.settings is before and not ed.can_undo
 
 
+def test_every_influence_key_is_a_field_the_bound_and_the_sign_too() -> None:
+    import dataclasses
+
+    from gcs.console.tuning_edit import FIELDS, influence_fields
+
+    keys = {f.key for f in FIELDS}
+    for f in dataclasses.fields(Tuning):  # each key of Tuning, a matrix as its diagonal
+        assert f.name in keys or {f"{f.name}_n", f"{f.name}_e", f"{f.name}_d"} <= keys, f.name
+    ed = _editor()
+    ed.set("u_max", 0.3)
+    assert ed.settings.tuning.u_max == 0.3
+    change = ed.set("u_max", 0.0)  # 0 is "no bound"
+    assert ed.settings.tuning.u_max is None and change.what == "u_max 0.3 → off"
+    change = ed.step("sign", 1)
+    assert str(ed.settings.tuning.sign) == "literal" and change.what == "sign restoring → literal"
+    ed.step("sign", 1)
+    assert str(ed.settings.tuning.sign) == "restoring"  # a choice cycles
+    # a key the science adds to Tuning shows up with generic steps and a unit from its name
+    @dataclasses.dataclass(frozen=True)
+    class Wider(Tuning.__mro__[0]):  # type: ignore[misc]
+        stroke_m: float | None = None
+
+    import gcs.console.tuning_edit as te
+
+    real = te.Tuning
+    te.Tuning = Wider  # type: ignore[misc]
+    try:
+        stroke = next(f for f in influence_fields() if f.key == "stroke_m")
+    finally:
+        te.Tuning = real  # type: ignore[misc]
+    assert stroke.unit == "m" and stroke.optional and stroke.fine == te.GENERIC[0]
+
+
 def test_heading_glyphs() -> None:
     assert [heading_glyph(*v) for v in ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (0, 0))] == list("↑→↓←↗•")
 

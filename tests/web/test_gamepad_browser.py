@@ -63,6 +63,13 @@ class SmallStack:
             result = await verb()
             assert result.ok, result.describe()
 
+    async def keep_swarm(self) -> None:
+        """A busy box can starve the stack past the vehicles' offboard-loss time (they hold and
+        leave the swarm; the source is sampled only while it has members): start it again."""
+        async for snap in self.gcs.snapshots():
+            if snap.swarm_running is False or not snap.members.any():
+                await self.gcs.start_swarm()
+
     async def down(self) -> None:
         await stop_all(self.web, self.gcs, self.vehicles)
         shutil.rmtree(self.tmp, ignore_errors=True)
@@ -78,6 +85,7 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
     try:
         await asyncio.wait_for(stack.up(port_offset), 120.0)
         src = stack.source
+        keeper = asyncio.ensure_future(stack.keep_swarm())
         pair = lambda: stack.gcs.loop.last_pair  # noqa: E731 - what the loop sampled last
         async with playwright_api.async_playwright() as pw:
             ctx = await pw.chromium.launch_persistent_context(profile, executable_path=chromium_path, headless=True,
@@ -119,6 +127,7 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
                 assert not src.live and src.hand_state("right")["offset_ne_m"] == offset
             finally:
                 await ctx.close()
+                keeper.cancel()
     finally:
         await asyncio.wait_for(stack.down(), 60.0)
         shutil.rmtree(profile, ignore_errors=True)

@@ -270,7 +270,7 @@ class ConsoleScreen(ActionKeys):
         spec = self.editor.field
 
         def check(text: str) -> float:
-            value = parse_value(text, spec.label)
+            value = parse_value(text, spec.label, spec.choices)
             with_value(self.editor.settings, spec.key, value)  # raises InvalidValue (a ValueError)
             return value
 
@@ -281,9 +281,10 @@ class ConsoleScreen(ActionKeys):
                 return
             self._apply(self.editor.set(spec.key, value))
 
-        current = f"{field_value(self.editor.settings, spec.key):g}"
-        self.app.push_screen(ValuePrompt(f"{spec.label} ({spec.unit or 'no unit'}, {spec.minimum:g}..{spec.maximum:g})",
-                                         current, check), done)
+        current = spec.text(field_value(self.editor.settings, spec.key))
+        what = (", ".join(spec.choices) if spec.choices else
+                f"{spec.unit or 'no unit'}, {spec.minimum:g}..{spec.maximum:g}" + (", 0: off" if spec.optional else ""))
+        self.app.push_screen(ValuePrompt(f"{spec.label} ({what})", "" if current == "off" else current, check), done)
 
     # ------------------------------------------------------------------ pre-flight override
     def action_override_preflight(self) -> None:

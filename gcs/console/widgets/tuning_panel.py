@@ -21,8 +21,8 @@ class TuningPanel(Static):
         out = Text(no_wrap=True, overflow="ellipsis")
         for i, spec in enumerate(FIELDS):
             value = field_value(editor.settings, spec.key)
-            line = f"{'▶' if i == editor.selected else ' '} {spec.label:<6}{value:>8.3g} {spec.unit:<4}" \
-                   f" ±{spec.fine:g}/{spec.coarse:g}"
+            steps = "cycle" if spec.choices else f"±{spec.fine:g}/{spec.coarse:g}"
+            line = f"{'▶' if i == editor.selected else ' '} {spec.label:<6}{spec.text(value):>9} {spec.unit:<4} {steps}"
             out.append(line + "\n", style="reverse" if i == editor.selected else "")
         out.append("pending…" if pending else (f"in use since tick {applied_tick}" if applied_tick is not None else ""),
                    style="yellow" if pending else "green")

@@ -16,7 +16,7 @@ from rich.text import Text
 
 from gcs.types import ControllerPair, Environment
 
-__all__ = ["MapLayers", "MapView", "heading_glyph", "render_map"]
+__all__ = ["MapLayers", "MapView", "PUSH_STYLE", "fit_zoom_index", "heading_glyph", "render_map"]
 
 _BITS = ((0x01, 0x08), (0x02, 0x10), (0x04, 0x20), (0x40, 0x80))  # [row][col] within a cell
 _ARROWS = "↑↗→↘↓↙←↖"  # by bearing from north, 45° sectors
@@ -33,18 +33,47 @@ def heading_glyph(north: float, east: float) -> str:
 
 @dataclass(slots=True)
 class MapView:
-    """What part of the world the map shows. ``follow``: centre on the swarm's centroid."""
+    """What part of the world the map shows. ``follow``: centre on the swarm's centroid.
+    ``auto``: pick the zoom each draw so the swarm and the nearest wall are on screen
+    (``fit_zoom_index``), until the operator zooms by hand."""
 
     zoom_index: int = 2
     follow: bool = True
     center_ne: tuple[float, float] = (0.0, 0.0)
+    auto: bool = True
 
     @property
     def m_per_dot(self) -> float:
         return ZOOMS_M_PER_DOT[self.zoom_index]
 
     def zoom(self, delta: int) -> None:
+        self.auto = False
         self.zoom_index = min(max(self.zoom_index + delta, 0), len(ZOOMS_M_PER_DOT) - 1)
+
+
+MARGIN_M = 6.0  # beyond the nearest wall's far face and the swarm's farthest agent
+
+
+def fit_zoom_index(cols: int, rows: int, center_ne: tuple[float, float], pos_ned: np.ndarray,
+                   environment: Environment) -> int:
+    """The closest zoom at which, centred on ``center_ne``, every agent and the nearest wall
+    (its far face, the whole gap) fit on a ``cols`` x ``rows`` map with ``MARGIN_M`` to spare."""
+    cn, ce = center_ne
+    need_n, need_e = MARGIN_M, MARGIN_M
+    pos = np.asarray(pos_ned, dtype=float)
+    pos = pos[np.isfinite(pos).all(axis=1)] if len(pos) else pos
+    if len(pos):
+        need_n = max(need_n, float(np.abs(pos[:, 0] - cn).max()) + MARGIN_M)
+        need_e = max(need_e, float(np.abs(pos[:, 1] - ce).max()) + MARGIN_M)
+    if environment.walls:
+        wall = min(environment.walls, key=lambda w: abs(w.north_m - cn))
+        need_n = max(need_n, max(abs(wall.north_min_m - cn), abs(wall.north_max_m - cn)) + MARGIN_M)
+        need_e = max(need_e, max(abs(wall.gap_east_min_m - ce), abs(wall.gap_east_max_m - ce)) + MARGIN_M)
+    half_n_dots, half_e_dots = max(rows, 2) * 2, max(cols, 4)  # 4 dots a row, 2 a column
+    for k, m in enumerate(ZOOMS_M_PER_DOT):
+        if half_n_dots * m >= need_n and half_e_dots * m >= need_e:
+            return k
+    return len(ZOOMS_M_PER_DOT) - 1
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -54,6 +83,7 @@ class MapLayers:
     style: tuple[str, ...]  # per agent
     pair: ControllerPair | None
     environment: Environment
+    push_ned: np.ndarray | None = None  # (3,) the loop's mean alpha*u over members (units of d_i)
 
 
 class _Canvas:
@@ -112,6 +142,7 @@ class _Canvas:
 
 
 HAND_STYLE = {"left": "bold cyan", "right": "bold magenta"}
+PUSH_STYLE = "bold yellow"
 
 
 def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
@@ -122,6 +153,8 @@ def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
     if view.follow and finite.any():
         c = pos[finite].mean(axis=0)
         view.center_ne = (float(c[0]), float(c[1]))
+    if view.auto and finite.any():
+        view.zoom_index = fit_zoom_index(cols, rows, view.center_ne, pos[finite], layers.environment)
     cn, ce = view.center_ne
     m = view.m_per_dot
     w_dots, h_dots = cols * 2, rows * 4
@@ -157,7 +190,7 @@ def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
             if h > 0.1:
                 dn, de = -nrm[1] / h, nrm[0] / h  # along the plane's horizontal trace
                 canvas.line(*xy(pn - dn * half_len, pe - de * half_len), *xy(pn + dn * half_len, pe + de * half_len), style)
-                tick = 0.15 * half_len
+                tick = (0.1 + 0.25 * pose.weight) * half_len  # the normal: longer as the hand fades in
                 canvas.line(*xy(pn, pe), *xy(pn + nrm[0] / h * tick, pe + nrm[1] / h * tick), style)
             x, y = xy(pn, pe)
             canvas.put(int(x // 2), int(y // 4), "L" if hand == "left" else "R", style)
@@ -176,6 +209,15 @@ def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
             canvas.put(col, row, str(len(ks)) if len(ks) < 10 else "*", style)
     if finite.any():
         c = pos[finite].mean(axis=0)
+        push = layers.push_ned
+        if push is not None and np.isfinite(push).all() and math.hypot(push[0], push[1]) > 1e-3:
+            # the mean push alpha*u at the centroid: a full d_i (1) is a quarter of the map's height
+            mag = math.hypot(push[0], push[1])
+            length = max(min(mag, 1.0) * 0.25 * min(half_e, half_n), 3 * m)
+            tip = (c[0] + push[0] / mag * length, c[1] + push[1] / mag * length)
+            canvas.line(*xy(c[0], c[1]), *xy(*tip), PUSH_STYLE)
+            tx, ty = xy(*tip)
+            canvas.put(int(tx // 2), int(ty // 4), heading_glyph(float(push[0]), float(push[1])), PUSH_STYLE)
         x, y = xy(c[0], c[1])
         key = (int(y // 4), int(x // 2))
         if key not in canvas.glyph:

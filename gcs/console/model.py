@@ -183,6 +183,13 @@ class SwarmSummary:
     min_separation_m: float
     mean_u: float  # mean |alpha * u_i| over members
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (LoopSnapshot)
+    # the science's live autonomy and bound figures (issue 18), None while the snapshot has none
+    retention: tuple[tuple[str, float | None], ...] = ()
+
+
+# LoopSnapshot fields the swarm panel shows when the loop provides them (label, field name)
+RETENTION_FIELDS = (("turn agree", "turn_agreement"), ("intrusion", "intrusion_median"),
+                    ("bound binds", "bound_bind_fraction"))
 
 
 def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
@@ -193,7 +200,15 @@ def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
     mean_u = float(np.linalg.norm(snap.u_ned[members], axis=1).mean() * snap.tuning.alpha) if members.any() else 0.0
     return SwarmSummary(snap.t_s, snap.tick, f.n, int(f.in_offboard.sum()), int(members.sum()),
                         float(snap.polarisation), float(snap.milling), centroid,  # type: ignore[arg-type]
-                        float(snap.min_separation_m), mean_u, float(snap.autonomy_share))
+                        float(snap.min_separation_m), mean_u, float(snap.autonomy_share),
+                        tuple((label, _optional(getattr(snap, name, None))) for label, name in RETENTION_FIELDS))
+
+
+def _optional(value: object) -> float | None:
+    try:
+        return None if value is None else float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
 
 
 class History:

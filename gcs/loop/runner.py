@@ -23,6 +23,7 @@ from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
+from gcs.loop.aids import mean_push_ned, pulled_toward_solid
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
@@ -81,6 +82,10 @@ class LoopSnapshot:
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
     excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
     preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
+    # the operator's aids (gcs.loop.aids): the mean push alpha*u over members as applied (units
+    # of d_i), and the sysids of members near a wall's solid part whose push points into it
+    push_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pulled_toward_solid: tuple[int, ...] = ()
 
 
 class SwarmLoop:
@@ -327,6 +332,12 @@ class SwarmLoop:
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
+        push, toward = np.zeros(3), ()
+        if out is not None and pair is not None:
+            push = mean_push_ned(out.alpha_u_ned, members)
+            if self.environment.walls:
+                toward = tuple(sysids[pulled_toward_solid(fleet.pos_ned, out.alpha_u_ned, members,
+                                                          self.environment.walls)].tolist())
         compute_s = time.perf_counter() - wall0
         snap = LoopSnapshot(
             tick=self._tick, t_s=t_s, fleet=fleet, members=members, swarm_running=self.swarm_running,
@@ -338,6 +349,7 @@ class SwarmLoop:
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
+            push_ned=push, pulled_toward_solid=toward,
         )
         if self._log is not None:
             self._log.write(

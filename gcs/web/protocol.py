@@ -201,6 +201,10 @@ def frame_message(*, seq: int, snap: Any, fleet: Any, pair: ControllerPair | Non
             "packet_loss_mean": _num(float(loss_ok.mean()), 3) if loss_ok.size else None,
             "left_swarm": [] if snap is None else [int(s) for s in snap.left],
         },
+        # the operator's aids, from the loop's tick (gcs.loop.aids): the mean push alpha*u at the
+        # centroid (units of d_i) and how many members it pushes toward a wall's solid part
+        "push_ned": None if snap is None else _vec(getattr(snap, "push_ned", np.zeros(3)), 3),
+        "toward_solid": 0 if snap is None else len(getattr(snap, "pulled_toward_solid", ())),
         "planes": {"left": _plane(pair.left if pair is not None else None),
                    "right": _plane(pair.right if pair is not None else None)},
         "operator": dict(operator),

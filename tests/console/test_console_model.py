@@ -82,6 +82,53 @@ def test_every_influence_key_is_a_field_the_bound_and_the_sign_too() -> None:
     assert stroke.unit == "m" and stroke.optional and stroke.fine == te.GENERIC[0]
 
 
+def test_the_map_opens_on_the_swarm_and_the_wall_and_draws_the_push() -> None:
+    from gcs.console.map_render import PUSH_STYLE, fit_zoom_index
+
+    # the new user: the swarm 40 m short of the canyon wall, 200x55 terminal (map ~ 110x25)
+    env = Environment(walls=(Wall(40.0, 4.0, -4.0, 4.0),))
+    pos = np.array([[0.0, 0.0, -10.0], [2.0, 1.0, -10.0], [-2.0, -1.0, -10.0]])
+    k = fit_zoom_index(110, 25, (0.0, 0.0), pos, env)
+    assert 25 * 2 * MapView().__class__(zoom_index=k).m_per_dot >= 42.0 + 6.0  # the far face, and a margin
+    assert k == 0 or 25 * 2 * MapView(zoom_index=k - 1).m_per_dot < 48.0  # the closest zoom that does
+    view = MapView()
+    layers = MapLayers(pos, np.tile([1.0, 0, 0], (3, 1)), ("bold green",) * 3, None, env,
+                       push_ned=np.array([0.0, 0.3, 0.0]))
+    text = render_map(110, 25, layers, view)
+    assert view.zoom_index == k and view.auto
+    assert any(PUSH_STYLE in str(span.style) for span in text.spans)  # the push arrow
+    assert "→" in text.plain  # its head points east
+    view.zoom(-1)  # a hand zoom turns the automatic one off
+    render_map(110, 25, layers, view)
+    assert not view.auto and view.zoom_index == k - 1
+
+
+def test_aid_labels_say_what_each_key_does_and_where_the_push_goes() -> None:
+    from gcs.console.aids_text import direction_name, hand_key_help, push_text
+
+    assert hand_key_help(np.array([0.0, 1.0, 0.0])) == (
+        "faces E: a/d move it across (pull changes); w/s r/f slide it (no effect)")
+    assert hand_key_help(np.array([1.0, 0.0, 0.0])).startswith("faces N: w/s move it across")
+    assert hand_key_help(np.array([0.0, 1.0, 0.0]), yaw_deg=90.0).startswith("faces E: w/s move it across")
+    assert push_text(np.array([0.2, 0.2, 0.0])) == "swarm pushed NE, |α·ū| 0.28" and push_text(None) == "no push"
+    assert direction_name(np.array([0.0, 0.0, 1.0])) == "down"
+
+
+def test_pulled_toward_solid_counts_members_pushed_into_a_wall() -> None:
+    from gcs.loop.aids import mean_push_ned, pulled_toward_solid
+
+    wall = Wall(10.0, 2.0, -3.0, 3.0)  # solid for east <= -3 or >= 3, north 9..11
+    pos = np.array([[5.0, 8.0, -5.0], [5.0, 8.0, -5.0], [5.0, 0.0, -5.0], [30.0, 8.0, -5.0], [5.0, 8.0, -5.0],
+                    [10.0, 0.0, -5.0]])
+    push = np.array([[0.3, 0.0, 0], [-0.3, 0.0, 0], [0.3, 0.0, 0], [0.3, 0.0, 0], [0.01, 0.0, 0], [0.0, 0.3, 0]])
+    got = pulled_toward_solid(pos, push, np.ones(6, bool), (wall,))
+    # at the face / away from it / through the gap / far past the wall / too weak a push /
+    # in the gap, pushed sideways into its edge 3 m away
+    assert got.tolist() == [True, False, False, False, False, True]
+    assert not pulled_toward_solid(pos, push, np.zeros(6, bool), (wall,)).any()  # members only
+    assert np.allclose(mean_push_ned(push[:4], np.array([True, True, False, False])), 0.0)
+
+
 def test_heading_glyphs() -> None:
     assert [heading_glyph(*v) for v in ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (0, 0))] == list("↑→↓←↗•")
 

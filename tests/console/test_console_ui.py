@@ -148,7 +148,10 @@ async def test_layout_with_16_and_64_vehicles() -> None:
             text = str(app.screen.query_one(SwarmPanel).query_one("#swarm-text").render())
             assert "p_group 0.97" in text and "OFFBOARD" in text
             drawn = str(app.screen.query_one(MapPanel).render())
-            assert "↑" in drawn  # agents heading north
+            # the automatic zoom shows the wall 40 m ahead, so agents 5 m apart share cells: an
+            # arrow where one is alone, a count where several are
+            assert "↑" in drawn or any(ch.isdigit() for ch in drawn)
+            assert app.screen.query_one(MapPanel).view.m_per_dot >= 1.0
             app.save_screenshot(str(SHOTS / f"console-{n}.svg"))
 
 

@@ -116,8 +116,11 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
                 centroid = snap.fleet.pos_ned[snap.members].mean(axis=0)
                 assert np.allclose(p.normal_ned, [1, 0, 0]) and p.pos_ned[0] - centroid[0] > 3.0
                 assert abs(snap.u_ned[snap.members, 1].mean()) < 0.5 * snap.u_ned[snap.members, 0].mean()
-                frame_plane = await page.evaluate("swarmgcs.scene.getObjectByName('plane-right').visible")
-                assert frame_plane is True
+                # the aids: the right plane drawn, the loop's push as an arrow at the centroid, the HUD
+                await page.wait_for_function("""() => swarmgcs.scene.getObjectByName('plane-right').visible
+                    && swarmgcs.scene.getObjectByName('push-arrow').visible
+                    && document.getElementById('hud-push').textContent.startsWith('N ')""", timeout=10_000)
+                assert (await page.text_content("#hud-right")).startswith("faces N · w 1.00")
                 SHOT.parent.mkdir(parents=True, exist_ok=True)
                 await page.screenshot(path=str(SHOT))
                 # unplugged: gamepad_release, the hand fades out from where it was

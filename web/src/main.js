@@ -11,6 +11,16 @@ const $ = (id) => document.getElementById(id);
 const fmt = (x, d = 2) => (x === null || x === undefined ? "–" : Number(x).toFixed(d));
 const diag = (m) => (m ? (m[0][0] === m[1][1] && m[1][1] === m[2][2] ? fmt(m[0][0], 2) : m.map((r, i) => fmt(r[i], 2)).join("/")) : "–");
 
+// a compass point for a mostly horizontal NED vector, up/down for a mostly vertical one
+const POINTS = ["N", "NE", "E", "SE", "S", "SW", "W", "NW"];
+function compass(v) {
+  const n = Math.hypot(v[0], v[1], v[2]);
+  if (!(n > 1e-9)) return "–";
+  if (Math.abs(v[2]) / n >= 0.7) return v[2] > 0 ? "down" : "up";
+  const deg = ((Math.atan2(v[1], v[0]) * 180) / Math.PI + 360) % 360;
+  return POINTS[Math.floor((deg + 22.5) / 45) % 8];
+}
+
 const token = new URLSearchParams(location.search).get("token");
 const state = { connected: false, frames: 0, lastSeq: 0, vehicleObjects: 0, fps: 0, scene: null, errors: [],
   webgl: false, inXr: false, sentXr: 0, sentPad: 0, padNote: "" };
@@ -136,6 +146,15 @@ function hud(f) {
   $("hud-op").textContent = op.kind + (op.kind === "webxr" ? (op.xr_live ? " (live)" : " (idle)")
     : op.kind === "gamepad" ? (op.pad_live ? " (live)" : " (idle)") : "");
   $("hud-sep").textContent = f.metrics.min_separation_m === null ? "–" : `${fmt(f.metrics.min_separation_m, 1)} m`;
+  const push = f.push_ned, mag = push ? Math.hypot(...push) : 0;
+  $("hud-push").textContent = mag > 1e-3 ? `${compass(push)} ${fmt(mag, 2)}` : "none";
+  const warn = $("hud-warn");
+  warn.hidden = !f.toward_solid;
+  warn.textContent = f.toward_solid ? `⚠ pulling ${f.toward_solid} agent${f.toward_solid === 1 ? "" : "s"} toward a wall` : "";
+  for (const hand of ["left", "right"]) {
+    const p = f.planes[hand];
+    $(`hud-${hand}`).textContent = p ? `faces ${compass(p.normal)} · w ${fmt(p.weight, 2)}${p.engaged ? "" : " (free)"}` : "–";
+  }
 }
 
 // ------------------------------------------------------------------ XR

@@ -5,6 +5,7 @@ import { dirToThree, nedToThree } from "./frames.js";
 
 const TRAIL_POINTS = 40; // about 1.3 s at 30 frames/s
 const TRACK_POINTS = 900; // the centroid's last 30 s
+const PUSH_M_PER_UNIT = 20;
 const COLOURS = { member: 0xffa13d, idle: 0x9fb3c8, lost: 0xe0443a, left: 0x4aa3ff, right: 0x5fdc7a };
 
 function lineBuffer(n, colour, opacity = 1) {
@@ -63,6 +64,11 @@ export class SwarmScene {
       lost: new THREE.MeshStandardMaterial({ color: COLOURS.lost, roughness: 0.6 }),
     };
     this.planes = { left: this.makePlane(COLOURS.left, "plane-left"), right: this.makePlane(COLOURS.right, "plane-right") };
+    // the loop's mean push alpha*u at the centroid: 1 (a whole d_i) is PUSH_M_PER_UNIT metres long
+    this.push = new THREE.ArrowHelper(new THREE.Vector3(1, 0, 0), new THREE.Vector3(), 1, 0xffd23f, 2, 1.4);
+    this.push.name = "push-arrow";
+    this.push.visible = false;
+    this.root.add(this.push);
     this.extent = 60;
   }
 
@@ -184,6 +190,16 @@ export class SwarmScene {
       pushPoint(this.track, c);
     }
     for (const hand of ["left", "right"]) this.applyPlane(this.planes[hand], f.planes[hand]);
+    this.applyPush(f.centroid_ned, f.push_ned);
+  }
+
+  applyPush(centroid, push) {
+    const mag = push ? Math.hypot(push[0], push[1], push[2]) : 0;
+    if (!centroid || !push || !(mag > 1e-3)) { this.push.visible = false; return; }
+    this.push.visible = true;
+    nedToThree(centroid, this.push.position);
+    this.push.setDirection(dirToThree(push).normalize());
+    this.push.setLength(Math.max(Math.min(mag, 1.5) * PUSH_M_PER_UNIT, 3), 2, 1.4);
   }
 
   applyPlane(g, p) {

@@ -198,9 +198,11 @@ class ConsoleScreen(ActionKeys):
         pair = source.last_pair if source is not None else None
         members = np.asarray(snap.members, dtype=bool)
         u = np.linalg.norm(snap.u_ned[members], axis=1) * snap.tuning.alpha if members.any() else np.zeros(1)
+        keyboard = self._keyboard() is not None
         self.query_one(InfluencePanel).update_from(
             source.kind if source is not None else "none", pair, np.asarray(summary.centroid_ned), float(u.mean()),
-            float(u.max()), self.active_hand if self._keyboard() is not None else None)
+            float(u.max()), self.active_hand if keyboard else None, push_ned=snap.push_ned,
+            toward_solid=len(snap.pulled_toward_solid), key_yaw_deg=self._operator_yaw_deg() if keyboard else None)
         f = snap.fleet
         unsafe = unsafe_agents(snap, env)
         styles = tuple("bold red" if unsafe[k] else "grey50" if not f.link_ok[k] else
@@ -209,7 +211,7 @@ class ConsoleScreen(ActionKeys):
         now = time.monotonic()
         if now - self._map_wall_s >= MAP_PERIOD_S:  # the map is the costliest panel to draw
             self._map_wall_s = now
-            self.query_one(MapPanel).show(MapLayers(f.pos_ned, heading, styles, pair, env))
+            self.query_one(MapPanel).show(MapLayers(f.pos_ned, heading, styles, pair, env, push_ned=snap.push_ned))
 
     def _show_tuning(self) -> None:
         self.query_one(TuningPanel).update_from(self.editor, self.applied_tick, self.pending, self.message)
@@ -306,6 +308,11 @@ class ConsoleScreen(ActionKeys):
         if source is not None and source.kind == "keyboard":
             return source.source
         return None
+
+    def _operator_yaw_deg(self) -> float:
+        """The operator table's yaw (the keyboard hands' forward), 0 when the port has none."""
+        op = getattr(getattr(self.port, "config", None), "operator", None) or {}
+        return float(op.get("yaw_deg", 0.0))
 
     def _need_keyboard(self) -> object | None:
         kb = self._keyboard()

@@ -23,8 +23,10 @@ class MapPanel(Static):
 
     def _title(self) -> None:
         cell_m = 2 * self.view.m_per_dot
-        self.border_title = (f"map  N↑ E→  1 col = {cell_m:g} m  {'follow' if self.view.follow else 'fixed'}  "
-                             "[red]wall[/] [yellow]fence[/] [cyan]L[/] [magenta]R[/]")
+        zoom = "auto" if self.view.auto else "> < zoom"
+        self.border_title = (f"map  N↑ E→  1 col = {cell_m:g} m ({zoom})  {'follow' if self.view.follow else 'fixed'}  "
+                             "[red]wall[/] [yellow]fence[/] [cyan]L[/] [magenta]R[/] plane, tick = normal  "
+                             "[bold yellow]→[/] push α·ū")
 
     def show(self, layers: MapLayers) -> None:
         self._layers = layers
@@ -43,4 +45,8 @@ class MapPanel(Static):
         if self._layers is None:
             return Text("no positions yet", style="dim")
         size = self.content_size
-        return render_map(size.width, size.height, self._layers, self.view)
+        zoom = self.view.zoom_index
+        text = render_map(size.width, size.height, self._layers, self.view)
+        if self.view.zoom_index != zoom:  # the automatic zoom moved: the scale in the title too
+            self._title()
+        return text

@@ -45,7 +45,8 @@ class SwarmPanel(Vertical):
                 f"OFFBOARD {s.n_offboard}/{s.n_vehicles}   members {s.n_members}   "
                 f"min sep {_f(s.min_separation_m)} m\n"
                 f"safety events {safety_events}" + (f" ({unsafe_now} now)" if unsafe_now else "") +
-                f"   tick {s.tick}  t {s.t_s:.1f} s")
+                f"   tick {s.tick}  t {s.t_s:.1f} s\n" +
+                "   ".join(f"{label} {_f(v) if v is not None else '–'}" for label, v in s.retention))
         set_text(self.query_one("#swarm-text", Static), text)
         if sparklines:
             for key, _ in SERIES:

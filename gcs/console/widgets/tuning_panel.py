@@ -18,12 +18,23 @@ class TuningPanel(Static):
         self.border_title = "tuning"
 
     def update_from(self, editor: TuningEditor, applied_tick: int | None, pending: bool, message: Text | str) -> None:
+        """Two fields a line (the influence keys first, then the Couzin ones), the selected one
+        reversed, then its steps, whether the last change is in use, and the last message."""
         out = Text(no_wrap=True, overflow="ellipsis")
-        for i, spec in enumerate(FIELDS):
-            value = field_value(editor.settings, spec.key)
-            steps = "cycle" if spec.choices else f"±{spec.fine:g}/{spec.coarse:g}"
-            line = f"{'▶' if i == editor.selected else ' '} {spec.label:<6}{spec.text(value):>9} {spec.unit:<4} {steps}"
-            out.append(line + "\n", style="reverse" if i == editor.selected else "")
+        half = (len(FIELDS) + 1) // 2
+        for row in range(half):
+            for col, i in enumerate((row, row + half)):
+                if i >= len(FIELDS):
+                    continue
+                spec = FIELDS[i]
+                cell = f"{'▶' if i == editor.selected else ' '}{spec.label:<6}{spec.text(field_value(editor.settings, spec.key)):>8} {spec.unit:<4}"
+                out.append(("  " if col else "") + cell, style="reverse" if i == editor.selected else "")
+            out.append("\n")
+        sel = editor.field
+        out.append(f"{sel.label}: " + ("a step cycles " + "/".join(sel.choices) if sel.choices else
+                                       f"±{sel.fine:g} fine, ±{sel.coarse:g} coarse" + (", 0 = off" if sel.optional else "")),
+                   style="dim")
+        out.append("\n")
         out.append("pending…" if pending else (f"in use since tick {applied_tick}" if applied_tick is not None else ""),
                    style="yellow" if pending else "green")
         out.append("\n")

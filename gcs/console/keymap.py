@@ -105,6 +105,7 @@ KEYS: tuple[Key, ...] = (
     Key("grid-sort", _both("o"), "sort_grid", "grid: sort worst first / by sysid", _M),
     # console
     Key("help", "question_mark,f1", "help", "this help", _C, "help"),
+    Key("screenshot", "f12", "screenshot", "save an SVG screenshot of the console into the run directory", _C),
     Key("quit", "ctrl+q", "quit", "quit (applies the quit policy: land or hold)", _C, scope="app"),
 )
 

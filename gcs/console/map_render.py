@@ -211,9 +211,9 @@ def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
         c = pos[finite].mean(axis=0)
         push = layers.push_ned
         if push is not None and np.isfinite(push).all() and math.hypot(push[0], push[1]) > 1e-3:
-            # the mean push alpha*u at the centroid: a full d_i (1) is a quarter of the map's height
+            # the mean push alpha*u at the centroid: a full d_i (1) is half the map's half-height
             mag = math.hypot(push[0], push[1])
-            length = max(min(mag, 1.0) * 0.25 * min(half_e, half_n), 3 * m)
+            length = max(min(mag, 1.0) * 0.5 * min(half_e, half_n), 4 * m)
             tip = (c[0] + push[0] / mag * length, c[1] + push[1] / mag * length)
             canvas.line(*xy(c[0], c[1]), *xy(*tip), PUSH_STYLE)
             tx, ty = xy(*tip)

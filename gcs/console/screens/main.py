@@ -371,5 +371,13 @@ class ConsoleScreen(ActionKeys):
         if snap is not None:
             grid.update_rows(fleet_rows(snap, self.port.environment))
 
+    def action_screenshot(self) -> None:
+        """An SVG of the screen as it is, into the run directory (Textual's own screenshot)."""
+        snap = self.port.latest()
+        name = f"console-t{snap.t_s:07.1f}.svg" if snap is not None else "console.svg"
+        where = self.port.run_dir if self.port.run_dir is not None else None
+        path = self.app.save_screenshot(name, str(where) if where is not None else None)
+        self.log_line(f"screenshot: {path}")
+
     def action_help(self) -> None:
         self.app.push_screen(HelpScreen(getattr(self.app, "keymap", {})))

@@ -3,7 +3,7 @@ one says which, in one line, and exits 2:
 
     swarmgcs sweep: needs the [cluster] extra: pip install 'swarmgcs[cluster]'
 
-``gcs.cli`` turns a ``ModuleNotFoundError`` of one of these modules into that line, so a
+``apps.cli`` turns a ``ModuleNotFoundError`` of one of these modules into that line, so a
 subcommand only has to import its stack lazily (inside the function that needs it).
 """
 

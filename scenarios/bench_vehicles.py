@@ -22,8 +22,8 @@ SCENARIO = Path(__file__).resolve().parent / "milling.toml"
 
 
 def _fly(speed_factor: float, lockstep: bool, fly_s: float, offset: int) -> dict:
-    from gcs.loop.sitl_backend import SitlOptions
-    from scenarios.cli_run import execute
+    from scenarios.sitl import SitlOptions
+    from scenarios.run import execute
 
     with tempfile.TemporaryDirectory(prefix="swarmgcs-bench-") as tmp:
         return execute(SCENARIO, backend="sitl", out_dir=Path(tmp) / "run", plots=False, quiet=True,

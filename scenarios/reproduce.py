@@ -65,11 +65,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run(name: str, out: Path, backend: str, overrides: dict[str, Any], speed_factor: float,
          port_offset: int = 0, lockstep: bool = True) -> dict[str, Any]:
-    from scenarios.cli_run import execute
+    from scenarios.run import execute
 
     options = None
     if backend == "sitl":
-        from gcs.loop.sitl_backend import SitlOptions
+        from scenarios.sitl import SitlOptions
 
         options = SitlOptions(port_offset=port_offset, lockstep=lockstep)
     return execute(SCENARIOS / f"{name}.toml", backend=backend, out_dir=out, overrides=overrides,
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         return _reproduce(args)
     except RuntimeError as exc:
-        from gcs.loop.sitl_backend import SitlBringUpError  # only the sitl backend raises it
+        from scenarios.sitl import SitlBringUpError  # only the sitl backend raises it
 
         if not isinstance(exc, SitlBringUpError):
             raise
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
 def _speed_factor(args: argparse.Namespace) -> float:
     if args.backend != "sitl":
         return 1.0
-    from scenarios.cli_run import sitl_speed_factor
+    from scenarios.run import sitl_speed_factor
 
     return sitl_speed_factor(args.speed_factor, args.lockstep)
 

@@ -225,7 +225,7 @@ def cpu_separate_processes(count: int, wall_s: float, model: str = "f450",
                            processes: int | None = None) -> tuple[float, float]:
     offset = BENCH_PORT_OFFSET + (1000 if model == "f450" else 2000)
     extra = ["--processes", str(processes)] if processes else []
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "vehicles", "--count", str(count), "--model", model,
+    proc = subprocess.Popen([sys.executable, "-m", "vehicles", "--count", str(count), "--model", model,
                              "--port-offset", str(offset), *extra], stdout=subprocess.PIPE, text=True)
     try:
         if not proc.stdout.readline().startswith("ready:"):

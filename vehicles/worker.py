@@ -58,7 +58,7 @@ async def main_async(config: FleetConfig, report) -> int:
     return 0
 
 
-def _logging_from_env() -> None:
+def logging_from_env() -> None:
     """The parent's --log-level on stderr and its run log at info or finer, from the environment
     it exported (SWARMGCS_LOG_LEVEL, SWARMGCS_LOG_FILE; gcs/logs.py, which vehicles/ cannot import)."""
     level = getattr(logging, os.environ.get("SWARMGCS_LOG_LEVEL", "warning").upper(), logging.WARNING)
@@ -78,7 +78,7 @@ def _logging_from_env() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    _logging_from_env()
+    logging_from_env()
     config = config_from_json(args[0])
     report = os.fdopen(os.dup(1), "w")
     devnull = os.open(os.devnull, os.O_WRONLY)

@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from gcs.console import make_console
-from gcs.console.port import GcsPort, GcsPortConfig, PortStatus
+from gcs.console.port import GcsPort
+from gcs.console.port_api import PortStatus
+from gcs.console.port_config import GcsPortConfig
 from gcs.console.proc_port import ProcessPort
 from gcs.console.screens.main import ConsoleScreen, ConsoleSettings
 from gcs.frames import GeoPoint

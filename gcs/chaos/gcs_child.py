@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from gcs.chaos.runner import Rig, _open, bring_up
+from gcs.chaos.rig import Rig, bring_up, open_gcs
 from gcs.logs import setup_from_env
 from gcs.link.config import LinkOptions
 
@@ -19,7 +19,7 @@ async def main_async(cfg: dict) -> int:
               link=LinkOptions(**cfg.get("link", {})))
     try:
         out_dir = Path(cfg["out_dir"]) if cfg.get("out_dir") else None
-        async with _open(rig, cfg["offset"], out_dir=out_dir) as gcs:
+        async with open_gcs(rig, cfg["offset"], out_dir=out_dir) as gcs:
             await bring_up(gcs, None, rig.n)
             await gcs.clock.sleep(float(cfg.get("fly_s", 3.0)))
             print("flying", flush=True)

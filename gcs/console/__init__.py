@@ -4,7 +4,10 @@ It sees only ``LoopSnapshot``s and sends tuning and group verbs through a ``Loop
 (``port.GcsPort`` runs the loop on a thread of its own)."""
 
 from .app import ConsoleApp, make_console
-from .port import GcsPort, LoopPort, QuitPolicy
+from gcs.loop.quit import QuitPolicy
+
+from .port import GcsPort
+from .port_api import LoopPort
 from .screens.main import ConsoleSettings
 
 __all__ = ["ConsoleApp", "ConsoleSettings", "GcsPort", "LoopPort", "QuitPolicy", "make_console"]

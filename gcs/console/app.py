@@ -15,7 +15,7 @@ from textual.app import App
 
 from .keymap import bindings
 from .oplog import OperatorLog
-from .port import LoopPort
+from .port_api import LoopPort
 from .screens import ConsoleScreen
 from .screens.main import ConsoleSettings
 

@@ -15,7 +15,7 @@ import numpy as np
 from gcs.loop import LoopSnapshot
 from gcs.types import Environment
 
-from .port import LandedState
+from px4_contract.mavlink_enums import MavLandedState as LandedState
 
 __all__ = ["COLUMNS", "Cell", "FleetRow", "History", "SafetyCounter", "Severity", "SwarmSummary", "fleet_rows",
            "nearest_neighbour_m", "swarm_summary", "unsafe_agents"]

@@ -16,139 +16,28 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import contextlib
-import dataclasses
-import enum
 import sys
 import threading
 from collections import deque
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
-from gcs.loop import Gcs, GcsConfig, GroupResult, LoopSnapshot
-from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
-from gcs.types import ControllerPair, CouzinParams, Environment, SwarmView, Tuning
+from gcs.loop import Gcs, GroupResult, LoopSnapshot
+from gcs.loop.quit import apply_quit_policy
+from gcs.loop.vehicles_proc import VehicleLaunchError, VehiclesProcess
+from gcs.types import CouzinParams, Tuning
 
-__all__ = ["ConsoleEvent", "GcsPort", "LandedState", "LoopPort", "PortStatus", "QuitPolicy", "SourceTap"]
+from .port_api import ACTIONS, ConsoleEvent, PortStatus
+from .port_config import GcsPortConfig
 
-
-class LandedState(enum.IntEnum):
-    """MAVLink MAV_LANDED_STATE, as the fleet snapshot carries it."""
-
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
-
-
-class QuitPolicy(enum.StrEnum):
-    LAND = "land"
-    HOLD = "hold"
-    NONE = "none"
-
-
-class PortStatus(enum.StrEnum):
-    STARTING = "starting"
-    WAITING = "waiting for vehicles"
-    READY = "ready"
-    FAILED = "failed"
-    CLOSING = "closing"
-    CLOSED = "closed"
-
-
-@dataclass(frozen=True, slots=True)
-class ConsoleEvent:
-    """One line for the event log: a link or loop event, or something the console did."""
-
-    t_s: float
-    sysid: int  # 0: not about one vehicle
-    kind: str
-    detail: str = ""
-
-
-class SourceTap:
-    """Wraps the operator's ControllerSource so the console can show the last pair it produced
-    (the loop calls ``sample`` on its thread; the UI reads ``last_pair``, a single reference)."""
-
-    def __init__(self, source: Any, kind: str) -> None:
-        self.source = source
-        self.kind = kind
-        self.name = getattr(source, "name", kind)
-        self.last_pair: ControllerPair | None = None
-
-    def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
-        pair = self.source.sample(t_s, view)
-        self.last_pair = pair
-        return pair
-
-    def close(self) -> None:
-        close = getattr(self.source, "close", None)
-        if close is not None:
-            close()
+__all__ = ["GcsPort"]
 
 
 class _Stopped(Exception):
     """Quitting began while the port was still starting."""
 
 
-class LoopPort(Protocol):
-    """What the console needs from the loop. ``GcsPort`` is the real one; tests use fakes."""
-
-    status: PortStatus
-    status_detail: str
-    environment: Environment
-    source: SourceTap | None
-    run_dir: Path | None
-
-    @property
-    def tuning(self) -> Tuning: ...
-    @property
-    def params(self) -> CouzinParams: ...
-    def latest(self) -> LoopSnapshot | None: ...
-    def drain_events(self) -> list[ConsoleEvent]: ...
-    def set_tuning(self, tuning: Tuning) -> None: ...
-    def set_params(self, params: CouzinParams) -> None: ...
-    async def act(self, verb: str, **kwargs: Any) -> GroupResult: ...
-    async def aclose(self, timeout_s: float = 30.0) -> None: ...
-
-
 SWITCH_INTERVAL_S = 0.001
-
-ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all", "leave_swarm",
-           "rejoin_swarm", "override_preflight")  # Gcs verbs; each but the last takes sysids=[...]
-
-
-@dataclass
-class GcsPortConfig:
-    gcs: GcsConfig
-    params: CouzinParams
-    environment: Environment
-    tuning: Tuning
-    source: SourceTap | None = None
-    vehicles: VehicleSpec | None = None  # None: attach to vehicles already running
-    expect_vehicles: int | None = None
-    vehicles_timeout_s: float = 120.0
-    on_quit: QuitPolicy = QuitPolicy.LAND
-    quit_timeout_s: float = 10.0
-    run_dir: Path | None = None
-    vehicles_stderr: Path | None = None
-    operator: dict[str, Any] | None = None  # the [operator] table the source was built from
-    seed: int = 0
-    web: WebOptions | None = None  # also serve the 3-D view (swarmgcs view) from this loop
-
-
-@dataclass(frozen=True)
-class WebOptions:
-    """``swarmgcs console --web``: where the browser view listens (docs/web.md)."""
-
-    host: str = "127.0.0.1"
-    port: int = 8765
-    allow_remote: bool = False
-    tls_cert: Path | None = None  # --tls: HTTPS/WSS with this certificate and key (gcs/web/tls.py)
-    tls_key: Path | None = None
-
 
 class GcsPort:
     """A Gcs on its own thread and event loop; see the module docstring."""
@@ -311,22 +200,13 @@ class GcsPort:
 
     async def _apply_quit_policy(self, gcs: Gcs) -> None:
         policy = self.config.on_quit
-        snap = gcs.snapshot()
-        if policy == QuitPolicy.NONE or snap is None:
-            return
-        fleet = snap.fleet
-        flying = [int(s) for s, armed, ls, ok in zip(fleet.sysid, fleet.armed, fleet.landed_state, fleet.link_ok,
-                                                     strict=True)
-                  if ok and armed and int(ls) != LandedState.ON_GROUND]
-        if not flying:
-            return
-        verb = gcs.land_all if policy == QuitPolicy.LAND else gcs.hold_all
         try:
-            async with asyncio.timeout(self.config.quit_timeout_s):
-                self.quit_result = await verb(flying)
-            self.note("quit", self.quit_result.describe())
+            self.quit_result = await apply_quit_policy(gcs, policy, self.config.quit_timeout_s)
         except TimeoutError:
             self.note("quit", f"{policy} not acknowledged within {self.config.quit_timeout_s} s")
+            return
+        if self.quit_result is not None:
+            self.note("quit", self.quit_result.describe())
 
     def close(self, timeout_s: float = 30.0) -> None:
         """Apply the quit policy, stop everything, join the thread (bounded)."""
@@ -399,8 +279,3 @@ class GcsPort:
         coro: Awaitable[GroupResult] = getattr(self._gcs, verb)(**kwargs)
         fut: concurrent.futures.Future[GroupResult] = asyncio.run_coroutine_threadsafe(coro, self._loop)  # type: ignore[arg-type]
         return await asyncio.wrap_future(fut)
-
-
-def replace_params(params: CouzinParams, **changes: float) -> CouzinParams:
-    """A validated copy (CouzinParams checks itself in ``__post_init__``)."""
-    return dataclasses.replace(params, **changes)

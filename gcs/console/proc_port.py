@@ -10,7 +10,7 @@ child's own), and a small server in the child's main thread talks to the console
     console -> child   ("tuning", Tuning) ("params", CouzinParams) ("act", id, verb, kwargs)
                        ("hand", method, args, kwargs)  (keyboard operator) ("close",)
 
-``verb`` is one of ``port.ACTIONS`` (a ``Gcs`` verb); one-vehicle actions pass ``sysids=[s]`` in
+``verb`` is one of ``port_api.ACTIONS`` (a ``Gcs`` verb); one-vehicle actions pass ``sysids=[s]`` in
 ``kwargs`` (leave/rejoin the swarm too: the exclusion lives in the child's loop).
 
 Snapshots only replace each other on the console's side (a latest-value slot). If the console
@@ -35,7 +35,9 @@ from gcs import logs
 from gcs.loop import GroupResult, LoopSnapshot
 from gcs.types import CouzinParams, Tuning
 
-from .port import GcsPort, GcsPortConfig, PortStatus, SourceTap
+from .port import GcsPort
+from .port_api import PortStatus
+from .port_config import GcsPortConfig, SourceTap
 
 __all__ = ["ProcessPort"]
 

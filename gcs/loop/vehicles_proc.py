@@ -41,7 +41,7 @@ class VehicleSpec:
     lockstep: tuple[str, int] | None = None  # a LockstepClock's address: the vehicles step only as it grants
 
     def argv(self) -> list[str]:
-        args = [sys.executable, "-m", "gcs.cli", "vehicles", "--count", str(self.count), "--model", self.model,
+        args = [sys.executable, "-m", "vehicles", "--count", str(self.count), "--model", self.model,
                 "--speed-factor", repr(float(self.speed_factor)), "--spacing", repr(float(self.spacing_m)),
                 "--port-offset", str(self.port_offset)]
         if self.home is not None:

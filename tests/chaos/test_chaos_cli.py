@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from gcs.chaos.cli import COLUMNS, table
-from gcs.chaos.runner import FaultOutcome
+from apps.chaos import COLUMNS, table
+from gcs.chaos.rig import FaultOutcome
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -19,7 +19,7 @@ from gcs.chaos.runner import FaultOutcome
     (["--seeds", "1,x"], "--seeds: expected comma-separated integers"),
 ])
 def test_bad_arguments_exit_2_in_one_line(args: list[str], needle: str) -> None:
-    r = subprocess.run([sys.executable, "-m", "gcs.cli", "chaos", *args], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-m", "apps.cli", "chaos", *args], capture_output=True, text=True,
                        timeout=120, check=False)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and needle in r.stderr, r.stderr
     assert not r.stdout  # nothing flew

@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from gcs.console.port import ConsoleEvent, PortStatus, SourceTap
+from gcs.console.port_api import ConsoleEvent, PortStatus
+from gcs.console.port_config import SourceTap
 from gcs.link import Fleet
 from gcs.loop import ActionRow, GroupResult, LoopSnapshot
 from gcs.types import CouzinParams, Environment, Tuning, Wall

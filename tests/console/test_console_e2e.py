@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 from console_fakes import wait_for
 
-from gcs.console import cli, make_console
-from gcs.console.port import PortStatus
+from apps import console as cli
+from gcs.console import make_console
+from gcs.console.port_api import PortStatus
 from gcs.console.proc_port import ProcessPort
 from gcs.console.screens import ConfirmAction, ConsoleScreen
 from gcs.console.widgets import FleetGrid

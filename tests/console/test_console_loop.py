@@ -8,7 +8,9 @@ from pathlib import Path
 from console_fakes import wait_for
 
 from gcs.console import make_console
-from gcs.console.port import GcsPort, GcsPortConfig, PortStatus
+from gcs.console.port import GcsPort
+from gcs.console.port_api import PortStatus
+from gcs.console.port_config import GcsPortConfig
 from gcs.console.screens import ConsoleScreen
 from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.runner import LoopConfig

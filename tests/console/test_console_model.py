@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from console_fakes import CANYON, make_fleet, make_snapshot
 
-from gcs.console import cli
+from apps import console as cli
 from gcs.console.map_render import MapLayers, MapView, heading_glyph, render_map
 from gcs.console.model import SafetyCounter, Severity, fleet_rows, nearest_neighbour_m
 from gcs.console.tuning_edit import InvalidValue, Settings, TuningEditor, field_value

@@ -177,7 +177,7 @@ async def test_help_lists_every_key() -> None:
 async def test_keyboard_operator_keys_move_the_hands() -> None:
     from console_fakes import CANYON
 
-    from gcs.console.port import SourceTap
+    from gcs.console.port_config import SourceTap
     from vr_input import make_source
 
     kb = make_source({"kind": "keyboard"}, environment=CANYON, seed=0)

@@ -13,7 +13,8 @@ from textual.command import CommandPalette
 from textual.widgets import Input, OptionList
 from textual.widgets._footer import FooterKey
 
-from gcs.console import cli, make_console
+from apps import console as cli
+from gcs.console import make_console
 from gcs.console.keymap import KEYS
 from gcs.console.keys_doc import BEGIN, END, keys_table
 from gcs.console.keymap_file import KeymapError, load_keymap, resolve_keymap, validate_keymap

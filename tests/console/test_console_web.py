@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.console import cli
+from apps import console as cli
 from gcs.console.proc_port import ProcessPort
 
 def _args(tmp_path: Path, offset: int, *extra: str) -> argparse.Namespace:

@@ -154,7 +154,7 @@ def test_sweep_cli_exits_2_with_file_and_key_and_writes_nothing(tmp_path: Path, 
     path = tmp_path / "sweep.toml"
     path.write_text(f'scenario = "{ROOT / "scenarios" / "milling.toml"}"\n' + body)
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "sweep", str(path), "--out", str(out), "--workers", "1"],
+    proc = subprocess.run([sys.executable, "-m", "apps.cli", "sweep", str(path), "--out", str(out), "--workers", "1"],
                           capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     lines = proc.stderr.strip().splitlines()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from gcs.chaos.logcheck import check_ticks, check_tlog
 from gcs.chaos.procs import gcs_child
-from gcs.chaos.runner import REF
+from gcs.chaos.rig import REF
 from px4_contract import Home
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.chaos.runner import PARAMS, REF, TUNING, chaos_environment
+from gcs.chaos.rig import PARAMS, REF, TUNING, chaos_environment
 from gcs.chaos.wire import _Factory
 from gcs.link import LinkConfig, SigningConfig
 from gcs.link.codec import frame_header, split_frames
@@ -32,7 +32,7 @@ MSG_LOCAL_POSITION_NED = 32
 
 def _keys(*args: str, cwd: Path | None = None, umask: int | None = None) -> subprocess.CompletedProcess:
     pre = (lambda: os.umask(umask)) if umask is not None else None
-    return subprocess.run([sys.executable, "-m", "gcs.cli", "keys", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "apps.cli", "keys", *args], capture_output=True, text=True,
                           timeout=60, cwd=cwd, preexec_fn=pre, check=False)
 
 
@@ -52,7 +52,7 @@ def test_keys_new_writes_32_bytes_0600_and_refuses_to_overwrite(tmp_path: Path) 
     assert r.returncode == 2 and r.stderr.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["swarm.key"]  # no temporary left behind
     # the vehicles take the same file (bad key files exit 2 there, tested in tests/vehicles)
-    r = subprocess.run([sys.executable, "-m", "gcs.cli", "vehicles", "--count", "1", "--signing-key",
+    r = subprocess.run([sys.executable, "-m", "apps.cli", "vehicles", "--count", "1", "--signing-key",
                         str(tmp_path / "missing.key")], capture_output=True, text=True, timeout=60, check=False)
     assert r.returncode == 2 and "signing-key" in r.stderr
 

@@ -45,7 +45,7 @@ def test_sixteen_vehicles_mill_for_sixty_seconds(tmp_path: Path, port_offset: in
     """The issue's flight: 16 vehicles, 60 s of milling, all stay in OFFBOARD, no separation
     breach, then land and disarm. Runs the full-stack backend itself (PX4's SITL port table,
     shifted to this test's port block: other people fly on PX4's own ports on this box)."""
-    from gcs.loop.sitl_backend import SitlOptions, run_sitl
+    from scenarios.sitl import SitlOptions, run_sitl
     from scenarios.config import load_scenario
 
     scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "milling.toml",

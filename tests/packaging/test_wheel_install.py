@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-OURS = ("gcs", "vehicles", "vr_input", "scenarios", "px4_contract", "swarmgcs", "__editable__", "_swarmgcs", "__pycache__")
+OURS = ("apps", "gcs", "vehicles", "vr_input", "scenarios", "px4_contract", "swarmgcs", "__editable__", "_swarmgcs", "__pycache__")
 VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
 
 

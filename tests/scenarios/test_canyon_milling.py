@@ -79,7 +79,7 @@ def test_bad_new_keys_are_one_line_naming_file_and_key(tmp_path: Path, body: str
     path = tmp_path / "bad.toml"
     path.write_text(f'extends = "{SCENARIO}"\n{body}')
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(path), "--out", str(out), "--quiet"],
+    proc = subprocess.run([sys.executable, "-m", "apps.cli", "run", str(path), "--out", str(out), "--quiet"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenarios.cli_run import execute
+from scenarios.run import execute
 from scenarios.config import load_scenario, scenario_from_mapping
 from scenarios.kinematic import run_kinematic, spawn_state
 from gcs.loop.metrics import TIMESERIES_COLUMNS
@@ -105,7 +105,7 @@ def test_failed_run_leaves_no_directory(tmp_path: Path, monkeypatch: pytest.Monk
 
 
 def test_cli_run_and_compare(tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "gcs.cli"]
+    cmd = [sys.executable, "-m", "apps.cli"]
     for name, alpha in (("a", 0), ("b", 1)):
         proc = subprocess.run([*cmd, "run", str(ROOT / "scenarios/milling.toml"), "--out", str(tmp_path / name),
                                "--set", "run.duration_s=3", "--set", f"influence.alpha={alpha}", "--no-plots", "--quiet"],
@@ -132,7 +132,7 @@ def test_record_then_replay_reproduces_the_run(tmp_path: Path) -> None:
 
 
 def test_unavailable_source_is_a_one_line_input_error(tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(ROOT / "scenarios/milling.toml"),
+    proc = subprocess.run([sys.executable, "-m", "apps.cli", "run", str(ROOT / "scenarios/milling.toml"),
                            "--set", "operator.kind=replay", "--set", f"operator.file={tmp_path / 'none.jsonl'}",
                            "--out", str(tmp_path / "r"), "--quiet"], capture_output=True, text=True, timeout=240)
     assert proc.returncode == 2, proc.stderr

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.loop.sitl_backend import SitlOptions
-from scenarios.cli_run import execute
+from scenarios.sitl import SitlOptions
+from scenarios.run import execute
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow

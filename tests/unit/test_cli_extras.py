@@ -12,13 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from gcs import cli, logs
+from apps import cli
+from gcs import logs
 
 HEAVY = ("textual", "numba", "aiohttp", "jsbsim", "pymavlink", "matplotlib", "dask", "scenarios.config", "gcs.loop")
 
 
 def test_top_level_help_imports_no_subcommand_stack() -> None:
-    code = ("import sys, contextlib, io\nfrom gcs.cli import main\n"
+    code = ("import sys, contextlib, io\nfrom apps.cli import main\n"
             "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
             "    try: main(['--help'])\n    except SystemExit: pass\n"
             f"print([m for m in {HEAVY!r} if m in sys.modules]); print('sweep' in out.getvalue())")
@@ -81,7 +82,7 @@ def test_log_level_reaches_children_and_the_run_log(tmp_path: Path, monkeypatch:
         assert os.environ[logs.ENV_LEVEL] == "debug"  # what a child process started now inherits
         assert logs.ENV_FILE not in os.environ  # the run is over: later children do not write into it
         text = (out / logs.LOG_NAME).read_text()
-        assert "scenarios.cli_run: run milling" in text
+        assert "scenarios.run: run milling" in text
         assert logging.getLogger("numba").level == logging.WARNING  # third parties stay quiet
     finally:
         logs.setup("warning")

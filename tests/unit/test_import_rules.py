@@ -6,67 +6,67 @@ import ast
 from pathlib import Path
 
 import pytest
+from import_scan import ROOT, imported_modules, python_files
 
-ROOT = Path(__file__).resolve().parents[2]
-
-# package path -> module prefixes it must never import
+# package path -> module prefixes it must never import. The layers, top down (docs/architecture.md):
+# apps (every command-line front-end) > scenarios > gcs/loop, gcs/console, gcs/web, gcs/chaos,
+# gcs/bench > gcs/link, vr_input > gcs/swarm, gcs/influence, gcs/safety > gcs/types, px4_contract;
+# vehicles beside gcs, sharing only px4_contract and the wire. Nothing imports apps.
 FORBIDDEN: dict[str, tuple[str, ...]] = {
-    "gcs/types.py": ("gcs.", "asyncio", "pymavlink", "textual", "openvr", "vehicles", "vr_input", "scenarios"),
+    "gcs/types.py": ("gcs.", "asyncio", "pymavlink", "textual", "openvr", "vehicles", "vr_input", "scenarios", "apps"),
     "gcs/swarm": ("asyncio", "pymavlink", "mavsdk", "textual", "openvr", "gcs.link", "gcs.loop",
-                  "gcs.console", "vehicles", "vr_input", "scenarios", "socket"),
+                  "gcs.console", "vehicles", "vr_input", "scenarios", "socket", "apps"),
     "gcs/influence": ("asyncio", "pymavlink", "mavsdk", "textual", "openvr", "gcs.link", "gcs.loop",
-                      "gcs.console", "gcs.swarm", "vehicles", "vr_input", "scenarios", "socket"),
+                      "gcs.console", "gcs.swarm", "vehicles", "vr_input", "scenarios", "socket", "apps"),
     "gcs/safety": ("asyncio", "pymavlink", "mavsdk", "textual", "openvr", "gcs.link", "gcs.loop",
-                   "gcs.console", "vehicles", "vr_input", "scenarios", "socket"),
-    "gcs/link": ("gcs.swarm", "gcs.influence", "gcs.console", "textual", "vr_input", "scenarios"),
-    "gcs/loop": ("gcs.console", "textual", "scenarios"),
-    # scenarios/ drives gcs/, never the other way round (see EXEMPT for the two front-ends)
-    "gcs": ("scenarios",),
-    "gcs/console": ("gcs.link", "gcs.swarm", "gcs.influence", "pymavlink", "vehicles"),
-    "vehicles": ("gcs", "vr_input", "scenarios", "textual"),
-    "vr_input": ("gcs.link", "gcs.loop", "gcs.console", "gcs.swarm", "pymavlink", "vehicles", "scenarios"),
-    "gcs/web": ("gcs.link", "gcs.swarm", "gcs.influence", "gcs.safety", "gcs.console", "pymavlink", "textual", "vehicles"),
-    "px4_contract": ("gcs", "vehicles", "vr_input", "scenarios", "numpy", "pymavlink"),
+                   "gcs.console", "vehicles", "vr_input", "scenarios", "socket", "apps"),
+    "gcs/link": ("gcs.swarm", "gcs.influence", "gcs.console", "textual", "vr_input", "scenarios", "apps"),
+    "gcs/loop": ("gcs.console", "textual", "scenarios", "apps"),
+    # scenarios/ drives gcs/, never the other way round; no exemption: the front-ends that read a
+    # scenario file for the operator (console, view) live in apps/
+    "gcs": ("scenarios", "apps"),
+    "gcs/console": ("gcs.link", "gcs.swarm", "gcs.influence", "pymavlink", "vehicles", "apps"),
+    "vehicles": ("gcs", "vr_input", "scenarios", "textual", "apps"),
+    "vr_input": ("gcs.link", "gcs.loop", "gcs.console", "gcs.swarm", "pymavlink", "vehicles", "scenarios", "apps"),
+    "gcs/web": ("gcs.link", "gcs.swarm", "gcs.influence", "gcs.safety", "gcs.console", "pymavlink", "textual", "vehicles",
+                "apps"),
+    "px4_contract": ("gcs", "vehicles", "vr_input", "scenarios", "numpy", "pymavlink", "apps"),
+    "scenarios": ("apps",),
 }
 
-
-# command-line front-ends that read a scenario *file* for the operator (``--scenario``); they are
-# entry points at the top of the stack, as scenarios/cli_run.py is, and nothing imports them
-EXEMPT: dict[str, frozenset[str]] = {
-    "gcs": frozenset({"gcs/console/cli.py", "gcs/web/cli.py"}),
-}
-
-
-def imported_modules(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    names: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
-    return names
-
-
-def python_files(rel: str) -> list[Path]:
-    target = ROOT / rel
-    if target.is_file():
-        return [target]
-    return sorted(target.rglob("*.py")) if target.is_dir() else []
+def _breaks(name: str, prefix: str) -> bool:
+    return name == prefix.rstrip(".") or name.startswith(prefix if prefix.endswith(".") else prefix + ".")
 
 
 @pytest.mark.parametrize("rel", sorted(FORBIDDEN))
 def test_forbidden_imports_absent(rel: str) -> None:
     files = python_files(rel)
+    assert files, f"no files under {rel}"
     bad = []
     for path in files:
-        if str(path.relative_to(ROOT)) in EXEMPT.get(rel, frozenset()):
-            continue
         for name in imported_modules(path):
             for prefix in FORBIDDEN[rel]:
-                if name == prefix.rstrip(".") or name.startswith(prefix if prefix.endswith(".") else prefix + "."):
+                if _breaks(name, prefix):
                     bad.append(f"{path.relative_to(ROOT)} imports {name}")
     assert not bad, "\n".join(bad)
+
+
+def test_rules_see_string_and_relative_imports(tmp_path: Path) -> None:
+    # each way of importing by name is seen, or the rule could be passed through a string
+    probe = tmp_path / "probe.py"  # read as if it were gcs/console/probe.py
+    probe.write_text(
+        "import importlib, sys\n"
+        "from ..loop import api\n"
+        "from . import port\n"
+        "importlib.import_module('scenarios.config')\n"
+        "__import__('apps.cli')\n"
+        "ARGV = [sys.executable, '-m', 'apps.cli', 'vehicles']\n"
+        "TABLE = {'run': 'scenarios.run', 'op': 'vr_input.scripted:make'}\n"
+        "NOT_A_MODULE = {'vehicles': 1, 'gcs.nothing_here': 2}\n", encoding="utf-8")
+    got = imported_modules(probe, package=["gcs", "console"])
+    assert {"gcs.loop", "gcs.console.port", "scenarios.config", "apps.cli", "scenarios.run",
+            "vr_input.scripted"} <= got
+    assert "vehicles" not in got and "gcs.nothing_here" not in got
 
 
 def test_rules_see_real_files() -> None:
@@ -101,7 +101,7 @@ def test_test_modules_have_unique_basenames() -> None:
 # packages whose modules must not import each other in a circle, counting imports made only for
 # type checking or inside functions (a circle there is still two modules that cannot be read,
 # tested or changed apart)
-ACYCLIC = ("vehicles", "px4_contract")
+ACYCLIC = ("apps", "vehicles", "px4_contract", "scenarios")
 
 
 def module_name(path: Path) -> str:

@@ -112,7 +112,7 @@ def test_spawn_radius_from_density() -> None:
 def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path: Path) -> None:
     path = write(tmp_path, "[swarm]\ndr_o = 'x'\n")
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(path), "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "apps.cli", "run", str(path), "--out", str(out)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

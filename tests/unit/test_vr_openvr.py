@@ -13,7 +13,7 @@ import pytest
 
 from gcs.types import Environment, SwarmView
 from vr_input import SourceUnavailableError
-from vr_input import cli as vr_cli
+from apps import vr as vr_cli
 from vr_input.calibration import Calibration, CentroidAnchor, rot_tracking_y
 from vr_input.fading import FadeSettings
 from vr_input.fake_openvr import GRIP, TRIGGER, FakeSystem, fake_openvr

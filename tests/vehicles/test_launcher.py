@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-SWARMGCS = [sys.executable, "-m", "gcs.cli"]
+SWARMGCS = [sys.executable, "-m", "apps.cli"]
 
 
 def _worker_pids(marker: str) -> list[int]:

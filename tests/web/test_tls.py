@@ -15,7 +15,7 @@ import pytest
 from cryptography import x509
 from cryptography.hazmat.primitives.serialization import Encoding
 
-from gcs import cli
+from apps import cli
 from gcs.frames import GeoPoint
 from gcs.loop import Gcs, GcsConfig, LinkConfig, LoopConfig
 from gcs.types import CouzinParams, Tuning

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.cli import main
+from apps.cli import main
 
 
 @pytest.mark.parametrize(("args", "says"), [

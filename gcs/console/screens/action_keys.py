@@ -22,7 +22,7 @@ from .dialogs import ConfirmAction, KillConfirm
 
 if TYPE_CHECKING:
     from ..oplog import OperatorLog
-    from ..port import LoopPort
+    from ..port_api import LoopPort
 
 
 @dataclass(frozen=True, slots=True)

@@ -21,7 +21,7 @@ from ..messages import ActionFinished, TuningChanged
 from ..verbs import FLEET
 from ..model import History, SafetyCounter, fleet_rows, swarm_summary, unsafe_agents
 from ..oplog import OperatorLog, settings_record
-from ..port import LoopPort, PortStatus
+from ..port_api import LoopPort, PortStatus
 from ..tuning_edit import (
     Change,
     InvalidValue,

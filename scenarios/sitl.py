@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ from gcs.loop.runner import LoopConfig, LoopSnapshot
 from gcs.loop.tick import TickOutput
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
 from gcs.types import ControllerPair, SwarmView
+from scenarios.config import Scenario
 
 __all__ = ["SitlBringUpError", "SitlOptions", "SitlResult", "run_sitl"]
 
@@ -67,7 +69,7 @@ class SitlResult:
     bring_up: dict[str, str] = field(default_factory=dict)
 
 
-def _reference(scenario: Any) -> GeoPoint:
+def _reference(scenario: Scenario) -> GeoPoint:
     v = scenario.values
     return GeoPoint(float(v["world.ref_lat_deg"]), float(v["world.ref_lon_deg"]), float(v["world.ref_alt_m"]))
 
@@ -95,21 +97,21 @@ class ScenarioClockSource:
         self.source.close()
 
 
-def _make_source(scenario: Any) -> ScenarioClockSource | None:
+def _make_source(scenario: Scenario) -> ScenarioClockSource | None:
     if scenario.operator.get("kind", "none") == "none":
         return None
     from vr_input import make_source
     return ScenarioClockSource(make_source(scenario.operator, environment=scenario.environment, seed=scenario.seed))
 
 
-def run_sitl(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
+def run_sitl(scenario: Scenario, out_dir: Path, *, speed_factor: float = 1.0,
              progress: Callable[[float], None] | None = None, options: SitlOptions = SitlOptions()) -> SitlResult:
     """Fly ``scenario`` on simulated vehicles; blocking (runs its own event loop)."""
     return asyncio.run(run_sitl_async(scenario, Path(out_dir), speed_factor=speed_factor, progress=progress,
                                       options=options))
 
 
-async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 1.0,
+async def run_sitl_async(scenario: Scenario, out_dir: Path, *, speed_factor: float = 1.0,
                          progress: Callable[[float], None] | None = None,
                          options: SitlOptions = SitlOptions()) -> SitlResult:
     n = scenario.n_agents
@@ -117,7 +119,7 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
         raise SitlBringUpError(f"vehicles.count = {n}: the sitl backend runs at most 254 vehicles (MAVLink sysids)")
     ref = _reference(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cores = max(1, (len(__import__("os").sched_getaffinity(0))))
+    cores = max(1, len(os.sched_getaffinity(0)))
     clock = LockstepClock(speed_factor) if options.lockstep else None
     if clock is not None:
         await clock.start()
@@ -160,7 +162,7 @@ async def run_sitl_async(scenario: Any, out_dir: Path, *, speed_factor: float = 
     return SitlResult(metrics=metrics, recorder=recorder, bring_up=bring_up)
 
 
-async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
+async def _fly(gcs: Gcs, scenario: Scenario, recorder: MetricsRecorder, bring_up: dict[str, str],
                progress: Callable[[float], None] | None, options: SitlOptions, vehicles: VehiclesProcess,
                speed_factor: float) -> dict[str, Any]:
     n = scenario.n_agents
@@ -269,7 +271,7 @@ async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
     return metrics
 
 
-def _initial_headings(scenario: Any, sysids: list[int]) -> dict[int, np.ndarray]:
+def _initial_headings(scenario: Scenario, sysids: list[int]) -> dict[int, np.ndarray]:
     """Model headings to start from, drawn as the kinematic backend draws them: random unless
     ``spawn.heading_ned`` is set (then that, spread by ``spawn.heading_spread_deg``)."""
     rng = np.random.default_rng(scenario.seed + 7919)

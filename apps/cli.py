@@ -20,21 +20,24 @@ from gcs.extras import MissingExtra, missing_extra
 from gcs.logs import LEVELS
 from gcs.logs import setup as setup_logging
 
-# name -> (module, one-line help). Add a line here to add a subcommand.
+# name -> (module, one-line help). Add a line here to add a subcommand. The modules are this
+# package's but two: ``vehicles.launcher``, which the loop and the benches also start as
+# ``python -m vehicles`` (so it cannot live above them), and ``scenarios.reproduce``, whose
+# parser sits with the experiments it runs.
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("scenarios.cli_run", "run a scenario file and write metrics, time series and plots"),
-    "sweep": ("scenarios.cli_sweep", "run a parameter sweep locally or on a Dask cluster"),
+    "run": ("apps.run", "run a scenario file and write metrics, time series and plots"),
+    "sweep": ("apps.sweep", "run a parameter sweep locally or on a Dask cluster"),
     "reproduce": ("scenarios.reproduce", "rerun the paper's experiments: figures and a claims table"),
-    "plot": ("scenarios.cli_plot", "draw a run's figures, or two runs side by side"),
-    "compare": ("scenarios.cli_compare", "print two runs' metrics side by side"),
-    "demo": ("gcs.demo", "the README's demo"),
-    "bench": ("gcs.bench.cli", "benchmarks that print figures and ratios"),
+    "plot": ("apps.plot", "draw a run's figures, or two runs side by side"),
+    "compare": ("apps.compare", "print two runs' metrics side by side"),
+    "demo": ("apps.demo", "the README's demo"),
+    "bench": ("apps.bench", "benchmarks that print figures and ratios"),
     "vehicles": ("vehicles.launcher", "start N simulated PX4-like vehicles on PX4 SITL ports"),
-    "vr": ("vr_input.cli", "VR controller tools: probe, calibrate, record"),
-    "view": ("gcs.web.cli", "serve the 3-D view (and WebXR input) in the browser"),
-    "console": ("gcs.console.cli", "the operator console (Textual)"),
-    "chaos": ("gcs.chaos.cli", "run the fault suite and print its figures"),
-    "keys": ("gcs.cli_keys", "MAVLink signing keys"),
+    "vr": ("apps.vr", "VR controller tools: probe, calibrate, record"),
+    "view": ("apps.view", "serve the 3-D view (and WebXR input) in the browser"),
+    "console": ("apps.console", "the operator console (Textual)"),
+    "chaos": ("apps.chaos", "run the fault suite and print its figures"),
+    "keys": ("apps.keys", "MAVLink signing keys"),
 }
 
 

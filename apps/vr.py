@@ -23,10 +23,10 @@ import numpy as np
 
 from gcs.types import Environment, SwarmView
 
-from .base import OPERATOR_KINDS, OperatorConfigError, SourceUnavailableError, make_source
-from .calibration import forward_yaw_deg_of
-from .openvr_source import import_openvr, matrix34_to_numpy, open_system, save_calibration_file
-from .replay import Recorder
+from vr_input.base import OPERATOR_KINDS, OperatorConfigError, SourceUnavailableError, make_source
+from vr_input.calibration import forward_yaw_deg_of
+from vr_input.openvr_source import import_openvr, matrix34_to_numpy, open_system, save_calibration_file
+from vr_input.replay import Recorder
 
 __all__ = ["add_arguments", "run"]
 

@@ -42,7 +42,7 @@ def console_argv(args: argparse.Namespace, *, tty: bool) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gcs.console import cli
+    from apps import console as cli
 
     tty = sys.stdin.isatty() and sys.stdout.isatty()
     parser = argparse.ArgumentParser(prog="swarmgcs console")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from console_fakes import CANYON, make_fleet, make_snapshot
 
-from gcs.console import cli
+from apps import console as cli
 from gcs.console.map_render import MapLayers, MapView, heading_glyph, render_map
 from gcs.console.model import SafetyCounter, Severity, fleet_rows, nearest_neighbour_m
 from gcs.console.tuning_edit import InvalidValue, Settings, TuningEditor, field_value
@@ -172,13 +172,17 @@ def test_safety_events_count_entries() -> None:
     assert counter.count == 4  # two vehicles entered too-close twice
 
 
-@pytest.mark.parametrize("argv", [["--embedded", "2", "--operator", "wizard"], ["--embedded", "2", "--operator", "replay"],
-                                  ["--embedded", "0"], ["--embedded", "2", "--scenario", "/nonexistent.toml"], []])
-def test_bad_input_exits_2(argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+@pytest.mark.parametrize("argv, says", [
+    (["--embedded", "2", "--operator", "wizard"], "--operator"), (["--embedded", "2", "--operator", "replay"], "FILE"),
+    (["--embedded", "0"], "--embedded"), (["--embedded", "2", "--scenario", "/nonexistent.toml"], "nonexistent"),
+    ([], "--embedded N"), (["--embedded", "2", "--operator", "gamepad"], "add --web"),
+    (["--embedded", "2", "--operator", "webxr"], "add --web"),
+    (["--embedded", "2", "--operator", "gamepad", "usb"], "evdev [DEVICE]")])
+def test_bad_input_exits_2(argv: list[str], says: str, capsys: pytest.CaptureFixture[str], tmp_path) -> None:
     import argparse
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
     assert cli.run(parser.parse_args([*argv, "--out", str(tmp_path)])) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("swarmgcs console:")
+    assert len(err) == 1 and err[0].startswith("swarmgcs console:") and says in err[0], err

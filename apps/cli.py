@@ -38,6 +38,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "console": ("apps.console", "the operator console (Textual)"),
     "chaos": ("apps.chaos", "run the fault suite and print its figures"),
     "keys": ("apps.keys", "MAVLink signing keys"),
+    "trial": ("apps.trial", "HSI trials: run a subject's protocol, report across subjects and operators"),
 }
 
 

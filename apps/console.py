@@ -80,16 +80,17 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
         raise BadInput(f"--operator {op_cfg['kind']}: read in the 3-D view's page: add --web"
                        + (" (or --operator gamepad evdev for a pad on this host)" if op_cfg["kind"] == "gamepad" else ""))
     made = make_operator_source(op_cfg, scenario.environment, scenario.seed)
-    source = SourceTap(made, op_cfg["kind"]) if made is not None else None
     run_dir = args.out or Path("runs") / time.strftime("console-%Y%m%d-%H%M%S", time.gmtime())
     run_dir.mkdir(parents=True, exist_ok=True)
+    inputs = run_dir / "inputs.jsonl"  # every sample of the operator: replay it with operator.kind = replay
+    source = SourceTap(made, op_cfg["kind"], record=inputs if args.loop_in == "thread" else None) if made else None
     embedded = args.embedded is not None
     cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir), params=scenario.params,
                         environment=scenario.environment, tuning=scenario.tuning, source=source,
                         vehicles=vehicle_spec(args), expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=scenario.seed,
                         vehicles_stderr=run_dir / "vehicles.stderr" if embedded else None,
-                        web=_web_options(args))
+                        web=_web_options(args), record_inputs=inputs if made is not None else None)
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless, keymap=tuple(keymap.items()),

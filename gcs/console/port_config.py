@@ -19,19 +19,26 @@ class SourceTap:
     """Wraps the operator's ControllerSource so the console can show the last pair it produced
     (the loop calls ``sample`` on its thread; the UI reads ``last_pair``, a single reference)."""
 
-    def __init__(self, source: Any, kind: str) -> None:
+    def __init__(self, source: Any, kind: str, record: Path | None = None) -> None:
         self.source = source
         self.kind = kind
         self.name = getattr(source, "name", kind)
         self.last_pair: ControllerPair | None = None
+        # ``record``: every pair the loop samples also goes to this JSONL recording (vr_input's
+        # format: replay it with operator.kind = "replay"), written as FILE.part until close()
+        self._sampler = source
+        if record is not None:
+            from vr_input.replay import Recorder
+
+            self._sampler = Recorder(source, record)
 
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
-        pair = self.source.sample(t_s, view)
+        pair = self._sampler.sample(t_s, view)
         self.last_pair = pair
         return pair
 
     def close(self) -> None:
-        close = getattr(self.source, "close", None)
+        close = getattr(self._sampler, "close", None)  # a Recorder closes its source too
         if close is not None:
             close()
 
@@ -53,6 +60,7 @@ class GcsPortConfig:
     operator: dict[str, Any] | None = None  # the [operator] table the source was built from
     seed: int = 0
     web: WebOptions | None = None  # also serve the 3-D view (swarmgcs view) from this loop
+    record_inputs: Path | None = None  # the operator's samples as a recording (RUN_DIR/inputs.jsonl)
 
 
 @dataclass(frozen=True)

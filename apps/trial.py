@@ -12,7 +12,9 @@ baseline, and a figure. Bad input exits 2 with one line.
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from gcs.logs import run_log
@@ -49,6 +51,20 @@ def _operator(tokens: list[str]) -> dict[str, str]:
     return {"kind": kind}
 
 
+BROWSER_KINDS = ("gamepad", "webxr")
+
+
+def console_runner(vehicles: int) -> Callable[[Path, str, Path], int]:
+    """Flies one trial in the real console, in this terminal: embedded point vehicles, the swarm
+    started for the subject, the 3-D view's page too for a browser operator; returns its status."""
+    def fly(scenario_file: Path, kind: str, run_dir: Path) -> int:
+        cmd = [sys.executable, "-m", "apps.cli", "console", "--embedded", str(vehicles), "--model", "point",
+               "--scenario", str(scenario_file), "--operator", kind, "--autostart", "--out", str(run_dir)]
+        print(f"trial: fly the run, then quit the console with ctrl+q ({' '.join(cmd[3:])})", flush=True)
+        return subprocess.call(cmd + (["--web"] if kind in BROWSER_KINDS else []))
+    return fly
+
+
 def run(args: argparse.Namespace) -> int:
     from scenarios.trial import TlxError, TrialError, run_protocol, write_report
 
@@ -60,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
             with run_log(args.out):
                 written = run_protocol(args.scenario, operator=operator, subject=args.subject, trials=args.trials,
-                                       out=args.out, practice=not args.no_practice, tlx=args.tlx, vehicles=args.vehicles)
+                                       out=args.out, practice=not args.no_practice, tlx=args.tlx,
+                                       fly=console_runner(args.vehicles))
             print(f"trial: {len(written)} runs in {args.out / args.subject / operator['kind']}/")
             return 0
         result = write_report(args.dirs, args.out, baseline=not args.no_baseline)

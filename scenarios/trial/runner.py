@@ -28,8 +28,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
-import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -39,12 +37,17 @@ import numpy as np
 from .protocol import TrialPlan, plan_trials
 from .tlx import ask_tlx
 
-__all__ = ["CONSOLE_KINDS", "SCRIPTED_KINDS", "TrialError", "metrics_from_ticklog", "run_one", "run_protocol",
+__all__ = ["CONSOLE_KINDS", "SCRIPTED_KINDS", "ConsoleRunner", "TrialError", "metrics_from_ticklog", "run_one", "run_protocol",
            "ticks_from_timeseries"]
 
 SCRIPTED_KINDS = ("canyon", "shepherd", "pulse", "hold", "none", "replay")
 CONSOLE_KINDS = ("keyboard", "gamepad", "webxr", "openvr")
 BROWSER_KINDS = ("gamepad", "webxr")
+
+
+# flies one console trial: (scenario file, operator kind, run directory) -> exit status; the
+# front-end (apps/trial.py) starts the real console in this terminal
+ConsoleRunner = Callable[[Path, str, Path], int]
 
 
 class TrialError(ValueError):
@@ -99,12 +102,6 @@ def _run_kinematic(trial: Path, scenario_file: Path) -> dict[str, Any]:
     return metrics
 
 
-def console_command(scenario_file: Path, kind: str, run_dir: Path, vehicles: int, extra: list[str]) -> list[str]:
-    cmd = [sys.executable, "-m", "apps.cli", "console", "--embedded", str(vehicles), "--model", "point",
-           "--scenario", str(scenario_file), "--operator", kind, "--autostart", "--out", str(run_dir)]
-    return cmd + (["--web"] if kind in BROWSER_KINDS else []) + extra
-
-
 def metrics_from_ticklog(scenario: Any, ticks: list[dict[str, Any]]) -> dict[str, Any]:
     """The run's metrics (``MetricsRecorder``, as ``swarmgcs run`` computes them) from the loop's
     tick log (``ticks.jsonl``: positions, velocities, members, u_i, tuning, the pair per tick).
@@ -132,12 +129,14 @@ def metrics_from_ticklog(scenario: Any, ticks: list[dict[str, Any]]) -> dict[str
     return {"n_agents": n, **recorder.summary(steps=steps, duration_s=steps * scenario.couzin.tau_s)}
 
 
-def _run_console(trial: Path, scenario_file: Path, kind: str, vehicles: int, extra: list[str]) -> dict[str, Any]:
+def _run_console(trial: Path, scenario_file: Path, kind: str, fly: ConsoleRunner | None) -> dict[str, Any]:
     from scenarios.config import load_scenario
 
     run_dir = trial / "run"
-    code = subprocess.call(console_command(scenario_file, kind, run_dir, vehicles, extra))
-    if code not in (0,):
+    if fly is None:
+        raise TrialError(f"--operator {kind}: a person flies in the console; run it from swarmgcs trial run")
+    code = fly(scenario_file, kind, run_dir)
+    if code != 0:
         raise TrialError(f"the console for {trial.name} exited with status {code} (see {run_dir}/swarmgcs.log)")
     scenario = load_scenario(scenario_file)
     ticks = [json.loads(line) for line in (run_dir / "ticks.jsonl").read_text(encoding="utf-8").splitlines() if line]
@@ -157,8 +156,7 @@ def _run_console(trial: Path, scenario_file: Path, kind: str, vehicles: int, ext
 
 def run_protocol(scenario: str | Path, *, operator: Mapping[str, Any], subject: str, trials: int, out: Path,
                  practice: bool = True, tlx: bool = False, ask: Callable[[str], str] = input,
-                 say: Callable[[str], None] = print, vehicles: int = 16,
-                 console_args: list[str] | None = None) -> list[Path]:
+                 say: Callable[[str], None] = print, fly: ConsoleRunner | None = None) -> list[Path]:
     """Run the protocol (``plan_trials``) and return the trial directories written."""
     from scenarios.catalog import resolve_scenario
     from scenarios.config import ScenarioError, load_scenario
@@ -181,14 +179,13 @@ def run_protocol(scenario: str | Path, *, operator: Mapping[str, Any], subject: 
     where.mkdir(parents=True, exist_ok=True)
     written = []
     for plan in plans:
-        written.append(run_one(plan, where, base, operator, subject, tlx=tlx, ask=ask, say=say, vehicles=vehicles,
-                               console_args=console_args or []))
+        written.append(run_one(plan, where, base, operator, subject, tlx=tlx, ask=ask, say=say, fly=fly))
     return written
 
 
 def run_one(plan: TrialPlan, where: Path, base: Path, operator: Mapping[str, Any], subject: str, *,
             tlx: bool = False, ask: Callable[[str], str] = input, say: Callable[[str], None] = print,
-            vehicles: int = 16, console_args: list[str] | None = None) -> Path:
+            fly: ConsoleRunner | None = None) -> Path:
     """One run of the protocol into ``where/<plan.name>/`` (written under a hidden name first)."""
     from scenarios.config import ScenarioError
 
@@ -211,7 +208,7 @@ def run_one(plan: TrialPlan, where: Path, base: Path, operator: Mapping[str, Any
             if kind in SCRIPTED_KINDS:
                 metrics = _run_kinematic(stage, scenario_file)
             else:
-                metrics = _run_console(stage, scenario_file, kind, vehicles, console_args or [])
+                metrics = _run_console(stage, scenario_file, kind, fly)
         except ScenarioError as exc:
             shutil.rmtree(stage, ignore_errors=True)
             raise TrialError(str(exc)) from None

@@ -186,3 +186,19 @@ def test_bad_input_exits_2(argv: list[str], says: str, capsys: pytest.CaptureFix
     assert cli.run(parser.parse_args([*argv, "--out", str(tmp_path)])) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("swarmgcs console:") and says in err[0], err
+
+
+def test_the_console_records_its_operators_samples(tmp_path) -> None:
+    from gcs.console.port_config import SourceTap
+    from gcs.types import SwarmView
+    from vr_input import ReplaySource, make_source
+
+    src = make_source({"kind": "hold", "pos_ned": [5.0, 0.0, -10.0]}, environment=Environment(), seed=0)
+    tap = SourceTap(src, "hold", record=tmp_path / "inputs.jsonl")
+    view = SwarmView(0.0, np.zeros((2, 3)), np.zeros((2, 3)), Environment())
+    pairs = [tap.sample(0.1 * k, view) for k in range(5)]
+    assert not (tmp_path / "inputs.jsonl").exists()  # written as .part until closed
+    tap.close()
+    replay = ReplaySource(tmp_path / "inputs.jsonl")
+    assert replay.header["source"] == "hold" and tap.last_pair is pairs[-1]
+    assert all(np.array_equal(replay.sample(0.1 * k, view).right.pos_ned, p.right.pos_ned) for k, p in enumerate(pairs))

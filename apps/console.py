@@ -83,14 +83,19 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     run_dir = args.out or Path("runs") / time.strftime("console-%Y%m%d-%H%M%S", time.gmtime())
     run_dir.mkdir(parents=True, exist_ok=True)
     inputs = run_dir / "inputs.jsonl"  # every sample of the operator: replay it with operator.kind = replay
-    source = SourceTap(made, op_cfg["kind"], record=inputs if args.loop_in == "thread" else None) if made else None
+    # line 1 of the recording says what was flown (the issue-19 header), beside the format's own fields
+    header = {"scenario": Path(args.scenario).stem if args.scenario else None, "seed": scenario.seed, "source": op_cfg["kind"],
+              "made": f"swarmgcs console, {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}"}
+    source = (SourceTap(made, op_cfg["kind"], record=inputs if args.loop_in == "thread" else None, header=header)
+              if made else None)
     embedded = args.embedded is not None
     cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir), params=scenario.params,
                         environment=scenario.environment, tuning=scenario.tuning, source=source,
                         vehicles=vehicle_spec(args), expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=scenario.seed,
                         vehicles_stderr=run_dir / "vehicles.stderr" if embedded else None,
-                        web=_web_options(args), record_inputs=inputs if made is not None else None)
+                        web=_web_options(args), record_inputs=inputs if made is not None else None,
+                        record_header=header)
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless, keymap=tuple(keymap.items()),

@@ -170,7 +170,7 @@ class Recorder:
     """
 
     def __init__(self, source: ControllerSource, path: str | os.PathLike[str], *,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
+                 monotonic: Callable[[], float] = time.monotonic, header: Mapping[str, Any] | None = None) -> None:
         self.source = source
         self.name = source.name
         self.path = Path(path)
@@ -178,9 +178,10 @@ class Recorder:
         self._monotonic = monotonic
         self._wall0 = monotonic()
         self._file: IO[str] | None = open(self._part, "w", encoding="utf-8")  # noqa: SIM115 (closed in close())
-        header = {"format": FORMAT, "version": VERSION, "source": source.name,
-                  "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
-        self._file.write(json.dumps(header) + "\n")
+        # ``header``: more fields for line 1 (what was flown: scenario, seed, ...); the format's own win
+        line = {**(header or {}), "format": FORMAT, "version": VERSION, "source": source.name,
+                "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+        self._file.write(json.dumps(line) + "\n")
         self.count = 0
 
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:

@@ -19,7 +19,8 @@ class SourceTap:
     """Wraps the operator's ControllerSource so the console can show the last pair it produced
     (the loop calls ``sample`` on its thread; the UI reads ``last_pair``, a single reference)."""
 
-    def __init__(self, source: Any, kind: str, record: Path | None = None) -> None:
+    def __init__(self, source: Any, kind: str, record: Path | None = None,
+                 header: dict[str, Any] | None = None) -> None:
         self.source = source
         self.kind = kind
         self.name = getattr(source, "name", kind)
@@ -30,7 +31,7 @@ class SourceTap:
         if record is not None:
             from vr_input.replay import Recorder
 
-            self._sampler = Recorder(source, record)
+            self._sampler = Recorder(source, record, header=header)
 
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
         pair = self._sampler.sample(t_s, view)
@@ -61,6 +62,7 @@ class GcsPortConfig:
     seed: int = 0
     web: WebOptions | None = None  # also serve the 3-D view (swarmgcs view) from this loop
     record_inputs: Path | None = None  # the operator's samples as a recording (RUN_DIR/inputs.jsonl)
+    record_header: dict[str, Any] | None = None  # its header's extra fields (scenario, seed, made)
 
 
 @dataclass(frozen=True)

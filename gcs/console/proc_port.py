@@ -76,7 +76,7 @@ def _child_main(conn: Connection, cfg: GcsPortConfig) -> None:
         from vr_input import make_source
 
         source = SourceTap(make_source(cfg.operator, environment=cfg.environment, seed=cfg.seed),
-                           cfg.operator["kind"], record=cfg.record_inputs)
+                           cfg.operator["kind"], record=cfg.record_inputs, header=cfg.record_header)
     port = GcsPort(dataclasses.replace(cfg, source=source))
     port.start()
     send_lock = threading.Lock()

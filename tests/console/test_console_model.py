@@ -194,11 +194,13 @@ def test_the_console_records_its_operators_samples(tmp_path) -> None:
     from vr_input import ReplaySource, make_source
 
     src = make_source({"kind": "hold", "pos_ned": [5.0, 0.0, -10.0]}, environment=Environment(), seed=0)
-    tap = SourceTap(src, "hold", record=tmp_path / "inputs.jsonl")
+    tap = SourceTap(src, "hold", record=tmp_path / "inputs.jsonl", header={"scenario": "canyon_milling", "seed": 3,
+                                                                            "source": "spoofed", "made": "now"})
     view = SwarmView(0.0, np.zeros((2, 3)), np.zeros((2, 3)), Environment())
     pairs = [tap.sample(0.1 * k, view) for k in range(5)]
     assert not (tmp_path / "inputs.jsonl").exists()  # written as .part until closed
     tap.close()
     replay = ReplaySource(tmp_path / "inputs.jsonl")
-    assert replay.header["source"] == "hold" and tap.last_pair is pairs[-1]
+    assert replay.header["source"] == "hold" and tap.last_pair is pairs[-1]  # the format's own fields win
+    assert (replay.header["scenario"], replay.header["seed"], replay.header["made"]) == ("canyon_milling", 3, "now")
     assert all(np.array_equal(replay.sample(0.1 * k, view).right.pos_ned, p.right.pos_ned) for k, p in enumerate(pairs))

@@ -177,7 +177,9 @@ async def test_help_lists_every_key() -> None:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="help closed")
 
 
-async def test_keyboard_operator_keys_move_the_hands() -> None:
+async def test_keyboard_operator_keys_move_the_hands(tmp_path) -> None:
+    import json
+
     from console_fakes import CANYON
 
     from gcs.console.port_config import SourceTap
@@ -185,7 +187,7 @@ async def test_keyboard_operator_keys_move_the_hands() -> None:
 
     kb = make_source({"kind": "keyboard"}, environment=CANYON, seed=0)
     port = FakePort(make_snapshot(make_fleet(4)), source=SourceTap(kb, "keyboard"))
-    app = make_console(port)
+    app = make_console(port, oplog_path=tmp_path / "operator.jsonl")
     async with app.run_test(size=(140, 44)) as pilot:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen), what="main screen")
         p0, _, engaged0 = kb.hand_state("left")
@@ -197,3 +199,8 @@ async def test_keyboard_operator_keys_move_the_hands() -> None:
         await pilot.press("v", "g")  # the right hand now
         await pilot.pause()
         assert kb.hand_state("right")[2]
+    # every hand key is in the operator log, in order (a flight's keys side file)
+    app.oplog.close()
+    hands = [json.loads(line) for line in (tmp_path / "operator.jsonl").read_text().splitlines()]
+    hands = [(h["verb"], h["hand"]) for h in hands if h["kind"] == "hand"]
+    assert hands == [("move", "left")] * 3 + [("toggle", "left"), ("select", "right"), ("toggle", "right")]

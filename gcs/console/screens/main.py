@@ -322,37 +322,42 @@ class ConsoleScreen(ActionKeys):
             self._show_tuning()
         return kb
 
+    def _hand(self, verb: str, hand: str, **kwargs: int) -> bool:
+        """Call the keyboard source's ``verb`` on ``hand`` and write the key to the operator log
+        (``kind: hand``: the keys side file of a flight, beside the samples in inputs.jsonl)."""
+        kb = self._need_keyboard()
+        if kb is None:
+            return False
+        getattr(kb, verb)(hand, **kwargs)
+        snap = self.port.latest()
+        self.oplog.write("hand", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb=verb,
+                         hand=hand, **kwargs)
+        return True
+
     def action_hand_select(self) -> None:
         if self._need_keyboard() is not None:
             self.active_hand = "right" if self.active_hand == "left" else "left"
+            snap = self.port.latest()
+            self.oplog.write("hand", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb="select",
+                             hand=self.active_hand)
             self.log_line(f"active hand: {self.active_hand}")
 
     def action_hand_move(self, forward: int, right: int, up: int) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.move(self.active_hand, forward=forward, right=right, up=up)  # type: ignore[attr-defined]
+        self._hand("move", self.active_hand, forward=forward, right=right, up=up)
 
     def action_hand_rotate(self, yaw: int, pitch: int) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.rotate(self.active_hand, yaw=yaw, pitch=pitch)  # type: ignore[attr-defined]
+        self._hand("rotate", self.active_hand, yaw=yaw, pitch=pitch)
 
     def action_hand_engage(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.toggle(self.active_hand)  # type: ignore[attr-defined]
+        if self._hand("toggle", self.active_hand):
             self.log_line(f"{self.active_hand} hand: engage toggled")
 
     def action_hand_engage_both(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.toggle("both")  # type: ignore[attr-defined]
+        if self._hand("toggle", "both"):
             self.log_line("both hands: engage toggled")
 
     def action_hand_reset(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.reset("both")  # type: ignore[attr-defined]
+        self._hand("reset", "both")
 
     # ------------------------------------------------------------------ map, grid, help
     def action_zoom(self, delta: int) -> None:

@@ -91,6 +91,7 @@ class EvdevReader:
     """A ``ControllerSource``: the ``GamepadSource`` fed by a local pad on a daemon thread."""
 
     name = "gamepad"
+    local_input = True  # the 3-D view's server must not feed the browser's pad into this one
 
     def __init__(self, source: GamepadSource, device: str = "", *, evdev_module: Any = None) -> None:
         evdev = evdev_module if evdev_module is not None else import_evdev()

@@ -22,13 +22,13 @@ __all__ = ["INPUTS", "InputKind", "InputRouter", "find_input"]
 
 def find_input(source: Any, name: str) -> Any:
     """The source named ``name`` that takes ``push`` behind ``source`` (through ``.source``
-    links), else None. A source of that name without ``push`` (a local evdev pad) ends the
-    search: its input is not the browser's to feed."""
-    for _ in range(4):
-        if source is None:
+    links: the console's tap, a recorder), else None. A source that reads its own device
+    (``local_input``: a pad through evdev) ends the search: its input is not the browser's."""
+    for _ in range(6):
+        if source is None or getattr(source, "local_input", False):
             return None
-        if getattr(source, "name", None) == name:
-            return source if hasattr(source, "push") else None
+        if getattr(source, "name", None) == name and hasattr(source, "push"):
+            return source
         source = getattr(source, "source", None)
     return None
 

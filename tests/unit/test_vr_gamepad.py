@@ -273,7 +273,7 @@ def test_evdev_reader_pushes_the_pad_into_the_source_and_keeps_it_live():
         assert pair.right.valid and reader.last_pair is pair
     finally:
         reader.close()
-    assert dev.closed
+    assert dev.closed and reader.local_input
 
 
 def test_evdev_missing_is_one_line():
@@ -295,3 +295,26 @@ def test_evdev_missing_is_one_line():
             real()
         finally:
             builtins.__import__ = orig
+
+
+def test_the_web_server_finds_the_browser_pad_behind_the_consoles_tap_but_not_a_local_one(tmp_path):
+    from gcs.console.port_config import SourceTap
+    from gcs.web.inputs import InputRouter, find_input
+    from gcs.web.policy import RateBucket
+    from gcs.web.stats import WebStats
+
+    pad = GamepadSource()
+    tap = SourceTap(pad, "gamepad", record=tmp_path / "inputs.jsonl")  # what console --web builds
+    assert find_input(tap, "gamepad") is pad and find_input(tap, "webxr") is None
+    local = SimpleNamespace(name="gamepad", local_input=True, source=GamepadSource())  # as an EvdevReader
+    assert find_input(SourceTap(local, "gamepad"), "gamepad") is None
+    tap.close()
+    stats = WebStats()
+    router = InputRouter(stats, "gamepad", {"gamepad": pad})
+    body = {"type": "gamepad", "mapping": "standard", "axes": [0] * 4, "buttons": [0] * 17}
+    assert router.handle("page", "gamepad", body, RateBucket()) is None and stats.pad_accepted == 1 and pad.live
+    assert router.handle("other", "gamepad", body, RateBucket()) == ("busy", "another page holds the gamepad input")
+    assert router.handle("page", "gamepad", {**body, "mapping": "xr-standard"}, RateBucket())[0] == "malformed"
+    assert router.handle("page", "xr", {"hands": {}}, RateBucket())[0] == "no_webxr_operator"
+    router.handle("page", "gamepad_release", {}, RateBucket())
+    assert not pad.live and (stats.pad_busy, stats.pad_rejected, stats.xr_unavailable) == (1, 1, 1)

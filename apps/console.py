@@ -4,6 +4,7 @@
     swarmgcs console --embedded 4 --model point --operator keyboard
     swarmgcs console --connect                          # vehicles already on PX4's ports
     swarmgcs console --scenario scenarios/canyon.toml --embedded 16 --operator canyon
+    swarmgcs console --backend kinematic --scenario canyon_milling --operator keyboard   # the model itself
 
 Results (the loop's per-tick log ``ticks.jsonl``, the operator log ``operator.jsonl``, tlogs, the
 vehicles' stderr) go to ``--out`` (default ``runs/console-<UTC time>/``). Bad input exits 2 with
@@ -17,6 +18,7 @@ import contextlib
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from gcs.console.app import make_console
 from gcs.console.keymap_file import KeymapError, resolve_keymap
@@ -46,6 +48,10 @@ BROWSER_KINDS = ("gamepad", "webxr")  # read in the 3-D view's page: they need -
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_fleet_arguments(parser)  # --embedded/--connect, --model, --scenario, ... (apps/live.py)
+    parser.add_argument("--backend", choices=["mavlink", "kinematic"], default="mavlink",
+                        help="mavlink (default): vehicles over MAVLink (--embedded or --connect); kinematic: the "
+                             "scenario's model itself, stepped as swarmgcs run steps it (needs --scenario), its "
+                             "recording replaying to the same flight")
     parser.add_argument("--operator", nargs="+", metavar="KIND", default=None,
                         help="who steers: keyboard (default), gamepad (in the --web page), gamepad evdev [DEVICE] "
                              "(a pad on this host), webxr (--web), openvr, replay FILE, canyon, pulse, hold, none")
@@ -114,8 +120,51 @@ def _web_options(args: argparse.Namespace) -> WebOptions | None:
                       tls_key=files.key if files else None)
 
 
+def build_kinematic(args: argparse.Namespace) -> tuple[Any, ConsoleSettings, Path]:
+    """``--backend kinematic``: the console on the scenario's model (scenarios/live_kinematic.py)."""
+    if args.scenario is None:
+        raise BadInput("--backend kinematic: flies a scenario's model: add --scenario FILE (or a shipped name)")
+    if args.embedded is not None or args.connect or args.web:
+        raise BadInput("--backend kinematic: no vehicles and no 3-D view (--embedded, --connect and --web are for "
+                       "the mavlink backend)")
+    if not args.speed_factor > 0:
+        raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
+    try:
+        keymap, keymap_file = resolve_keymap(getattr(args, "keymap", None))
+    except KeymapError as exc:
+        raise BadInput(str(exc)) from None
+    from scenarios.catalog import resolve_scenario
+    from scenarios.config import ScenarioError, load_scenario
+    from scenarios.live_kinematic import KinematicPort
+
+    try:
+        path = resolve_scenario(args.scenario)
+        scenario = load_scenario(path, {"run.seed": args.seed} if args.seed is not None else None)
+    except (ValueError, ScenarioError) as exc:
+        raise BadInput(str(exc)) from None
+    op_cfg = operator_config(args.operator, dict(scenario.operator), kinds=OPERATOR_KINDS, default="keyboard")
+    if op_cfg["kind"] in BROWSER_KINDS and op_cfg.get("input", "browser") == "browser":
+        raise BadInput(f"--operator {op_cfg['kind']}: read in the 3-D view's page, which needs the mavlink backend"
+                       + (" (or --operator gamepad evdev for a pad on this host)" if op_cfg["kind"] == "gamepad" else ""))
+    made = make_operator_source(op_cfg, scenario.environment, scenario.seed)
+    run_dir = args.out or Path("runs") / time.strftime("console-%Y%m%d-%H%M%S", time.gmtime())
+    run_dir.mkdir(parents=True, exist_ok=True)
+    header = {"scenario": path.stem, "seed": scenario.seed, "source": op_cfg["kind"],
+              "made": f"swarmgcs console --backend kinematic, {time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())}"}
+    source = SourceTap(made, op_cfg["kind"], record=run_dir / "inputs.jsonl", header=header) if made else None
+    port = KinematicPort(scenario, source, run_dir=run_dir, speed_factor=args.speed_factor, scenario_file=path)
+    settings = ConsoleSettings(on_quit="none", auto_quit_s=args.headless, keymap=tuple(keymap.items()),
+                               keymap_file=str(keymap_file or ""),
+                               title=f"swarmgcs console · kinematic {path.stem} seed {scenario.seed} · "
+                                     f"operator {op_cfg['kind']}")
+    return port, settings, run_dir
+
+
 def run(args: argparse.Namespace) -> int:
     try:
+        if args.backend == "kinematic":
+            kport, settings, run_dir = build_kinematic(args)
+            return _serve(kport, settings, run_dir, args)
         cfg, settings, run_dir = build(args)
     except (BadInput, TlsError) as exc:
         print(f"swarmgcs console: {exc}", file=sys.stderr)
@@ -126,6 +175,10 @@ def run(args: argparse.Namespace) -> int:
         port: GcsPort | ProcessPort = ProcessPort(cfg)
     else:
         port = GcsPort(cfg)
+    return _serve(port, settings, run_dir, args)
+
+
+def _serve(port: Any, settings: ConsoleSettings, run_dir: Path, args: argparse.Namespace) -> int:
     # run_dir/swarmgcs.log for this process and the loop/vehicles children; the full-screen
     # console owns the terminal, so log lines reach stderr only when headless
     with run_log(run_dir, stderr=args.headless is not None):
@@ -147,7 +200,11 @@ def run(args: argparse.Namespace) -> int:
               f"min_separation_m={snap.min_separation_m:.2f}")
     if port.quit_result is not None:
         print(f"console: on quit: {port.quit_result.describe()}")
-    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, tlogs/, swarmgcs.log)")
+    metrics = getattr(port, "metrics", None)
+    if metrics is not None:  # the kinematic backend: the flight replayed from its recording
+        print(f"console: {run_dir}/metrics.json (the recording replayed): traversed={metrics.get('traversed')} "
+              f"traverse_time_s={metrics.get('traverse_time_s')} agents_breached_wall={metrics.get('agents_breached_wall')}")
+    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, inputs.jsonl, tlogs/, swarmgcs.log)")
     if port.status == PortStatus.FAILED:
         print(f"swarmgcs console: {port.status_detail}", file=sys.stderr)
         return 1

@@ -33,7 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     r.add_argument("--out", type=Path, default=Path("runs") / "trials", help="where the trials go (default runs/trials)")
     r.add_argument("--no-practice", action="store_true", help="skip the practice run")
     r.add_argument("--tlx", action="store_true", help="ask the NASA-TLX (six 0-100 scales) after each run")
-    r.add_argument("--vehicles", type=int, default=16, help="console trials: how many embedded point vehicles")
+    r.add_argument("--backend", choices=["kinematic", "mavlink"], default="kinematic",
+                   help="a person's trial: the console on the scenario's model (kinematic, default; its recording "
+                        "replays to the same flight) or on embedded point vehicles (mavlink; always for gamepad/webxr)")
+    r.add_argument("--speed-factor", type=float, default=1.0, help="a person's trial: simulated per real second")
+    r.add_argument("--vehicles", type=int, default=16, help="mavlink console trials: how many embedded point vehicles")
     p = sub.add_parser("report", help="a CSV per trial, a summary per subject and operator, a figure")
     p.add_argument("dirs", nargs="+", type=Path, help="folders holding trials (searched recursively)")
     p.add_argument("--out", type=Path, required=True, help="where trials.csv, summary.csv and summary.png go")
@@ -54,14 +58,21 @@ def _operator(tokens: list[str]) -> dict[str, str]:
 BROWSER_KINDS = ("gamepad", "webxr")
 
 
-def console_runner(vehicles: int) -> Callable[[Path, str, Path], int]:
-    """Flies one trial in the real console, in this terminal: embedded point vehicles, the swarm
-    started for the subject, the 3-D view's page too for a browser operator; returns its status."""
+def console_runner(vehicles: int, backend: str, speed_factor: float) -> Callable[[Path, str, Path], int]:
+    """Flies one trial in the real console, in this terminal; returns its exit status. ``kinematic``
+    (keyboard, openvr): the scenario's model itself, so the trial's recording replays to the very
+    flight; ``mavlink`` (and always for a browser operator, whose page the view serves): embedded
+    point vehicles, the swarm started for the subject."""
     def fly(scenario_file: Path, kind: str, run_dir: Path) -> int:
-        cmd = [sys.executable, "-m", "apps.cli", "console", "--embedded", str(vehicles), "--model", "point",
-               "--scenario", str(scenario_file), "--operator", kind, "--autostart", "--out", str(run_dir)]
+        cmd = [sys.executable, "-m", "apps.cli", "console", "--scenario", str(scenario_file), "--operator", kind,
+               "--out", str(run_dir), "--speed-factor", str(speed_factor)]
+        if backend == "kinematic" and kind not in BROWSER_KINDS:
+            cmd += ["--backend", "kinematic"]
+        else:
+            cmd += ["--embedded", str(vehicles), "--model", "point", "--autostart"]
+            cmd += ["--web"] if kind in BROWSER_KINDS else []
         print(f"trial: fly the run, then quit the console with ctrl+q ({' '.join(cmd[3:])})", flush=True)
-        return subprocess.call(cmd + (["--web"] if kind in BROWSER_KINDS else []))
+        return subprocess.call(cmd)
     return fly
 
 
@@ -71,13 +82,15 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.trial_command == "run":
             operator = _operator(args.operator)
+            if not args.speed_factor > 0:
+                raise ValueError(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
             if args.vehicles < 1 or args.vehicles > 254:
                 raise ValueError(f"--vehicles: expected 1..254, got {args.vehicles}")
             args.out.mkdir(parents=True, exist_ok=True)
             with run_log(args.out):
                 written = run_protocol(args.scenario, operator=operator, subject=args.subject, trials=args.trials,
                                        out=args.out, practice=not args.no_practice, tlx=args.tlx,
-                                       fly=console_runner(args.vehicles))
+                                       fly=console_runner(args.vehicles, args.backend, args.speed_factor))
             print(f"trial: {len(written)} runs in {args.out / args.subject / operator['kind']}/")
             return 0
         result = write_report(args.dirs, args.out, baseline=not args.no_baseline)

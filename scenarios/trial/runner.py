@@ -138,15 +138,20 @@ def _run_console(trial: Path, scenario_file: Path, kind: str, fly: ConsoleRunner
     code = fly(scenario_file, kind, run_dir)
     if code != 0:
         raise TrialError(f"the console for {trial.name} exited with status {code} (see {run_dir}/swarmgcs.log)")
-    scenario = load_scenario(scenario_file)
-    ticks = [json.loads(line) for line in (run_dir / "ticks.jsonl").read_text(encoding="utf-8").splitlines() if line]
-    try:
-        summary = metrics_from_ticklog(scenario, ticks)
-    except ValueError as exc:
-        raise TrialError(f"{trial.name}: {exc}") from None
-    metrics = {"scenario": scenario.name, "scenario_file": str(scenario_file), "backend": "console", "seed": scenario.seed,
-               "alpha": scenario.tuning.alpha, "operator": kind, **summary}
-    shutil.copyfile(run_dir / "ticks.jsonl", trial / "ticks.jsonl")
+    if (run_dir / "replay" / "timeseries.csv").exists():  # the console's kinematic backend: its flight, replayed
+        metrics = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
+        metrics["backend"] = "console-kinematic"
+        ticks_from_timeseries(run_dir / "replay" / "timeseries.csv", trial / "ticks.jsonl")
+    else:
+        scenario = load_scenario(scenario_file)
+        ticks = [json.loads(line) for line in (run_dir / "ticks.jsonl").read_text(encoding="utf-8").splitlines() if line]
+        try:
+            summary = metrics_from_ticklog(scenario, ticks)
+        except ValueError as exc:
+            raise TrialError(f"{trial.name}: {exc}") from None
+        metrics = {"scenario": scenario.name, "scenario_file": str(scenario_file), "backend": "console",
+                   "seed": scenario.seed, "alpha": scenario.tuning.alpha, "operator": kind, **summary}
+        shutil.copyfile(run_dir / "ticks.jsonl", trial / "ticks.jsonl")
     for name in ("inputs.jsonl",):
         if (run_dir / name).exists():
             shutil.copyfile(run_dir / name, trial / name)

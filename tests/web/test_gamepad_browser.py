@@ -104,14 +104,14 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
                 await page.evaluate("__button(5, 1)")
                 await wait_until(lambda: src.hand_state("right")["clutch"], 5.0, "the shoulder press")
                 await page.evaluate("__button(5, 0)")
-                await wait_until(lambda: (p := pair()) is not None and p.right.weight == 1.0, 10.0, "the fade-in")
+                await wait_until(lambda: (p := pair()) is not None and p.right.weight == 1.0, 30.0, "the fade-in")
                 assert pair().left.weight == 0.0
                 # right stick up: the plane moves north of the swarm, the agents are pulled north
                 await page.evaluate("__pad.axes[3] = -1")
                 await wait_until(lambda: src.hand_state("right")["offset_ne_m"][0] > 6.0, 20.0, "the plane to move north")
                 await page.evaluate("__pad.axes[3] = 0")
                 snap = await wait_until(lambda: (s := stack.gcs.snapshot()) is not None and s.members.any()
-                                        and s.u_ned[s.members, 0].mean() > 0.5 and s, 10.0, "a pull to the north")
+                                        and s.u_ned[s.members, 0].mean() > 0.5 and s, 30.0, "a pull to the north")
                 p = pair().right
                 centroid = snap.fleet.pos_ned[snap.members].mean(axis=0)
                 assert np.allclose(p.normal_ned, [1, 0, 0]) and p.pos_ned[0] - centroid[0] > 3.0

@@ -38,7 +38,7 @@ async def test_keyboard_hands_in_the_real_console_steer_the_model(tmp_path: Path
     app = make_console(port, oplog_path=tmp_path / "operator.jsonl")
     async with app.run_test(size=(160, 50)) as pilot:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen) and port.latest() is not None,
-                       what="the model's first tick")
+                       timeout_s=60.0, what="the model's first tick")  # numba compiles on a loaded box
         await pilot.press("v", "g", *["w"] * 6)  # right hand (normal north), engaged, 30 cm forward
         await wait_for(pilot, lambda: tap.last_pair is not None and tap.last_pair.right.weight == 1.0,
                        timeout_s=20.0, what="the right hand engaged in the model")

@@ -177,7 +177,10 @@ def test_safety_events_count_entries() -> None:
     (["--embedded", "0"], "--embedded"), (["--embedded", "2", "--scenario", "/nonexistent.toml"], "nonexistent"),
     ([], "--embedded N"), (["--embedded", "2", "--operator", "gamepad"], "add --web"),
     (["--embedded", "2", "--operator", "webxr"], "add --web"),
-    (["--embedded", "2", "--operator", "gamepad", "usb"], "evdev [DEVICE]")])
+    (["--embedded", "2", "--operator", "gamepad", "usb"], "evdev [DEVICE]"),
+    (["--backend", "kinematic", "--operator", "keyboard"], "add --scenario"),
+    (["--backend", "kinematic", "--scenario", "canyon", "--embedded", "2"], "no vehicles"),
+    (["--backend", "kinematic", "--scenario", "canyon", "--operator", "gamepad"], "mavlink backend")])
 def test_bad_input_exits_2(argv: list[str], says: str, capsys: pytest.CaptureFixture[str], tmp_path) -> None:
     import argparse
 

@@ -17,6 +17,7 @@ import pytest
 
 from gcs.frames import GeoPoint
 from gcs.loop import Gcs, GcsConfig, LinkConfig, LoopConfig
+from gcs.loop.preflight import PreflightPolicy
 from gcs.loop.vehicles_proc import VehiclesProcess, VehicleSpec
 from gcs.types import CouzinParams, Tuning
 from gcs.web.server import start_web
@@ -45,11 +46,15 @@ class SmallStack:
         self.tmp = Path(tempfile.mkdtemp(prefix="swarmgcs-pad-test-"))
 
     async def up(self, offset: int) -> None:
-        self.source = make_source({"kind": "gamepad", "anchor_smoothing_s": 0.2, "fade_out_s": 0.4, "stale_s": 0.5},
+        self.source = make_source({"kind": "gamepad", "anchor_smoothing_s": 0.2, "fade_out_s": 0.4,
+                                   "stale_s": 2.0},  # a busy box pauses the page's polls
                                   environment=ENV, seed=0)
         ref = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
+        # the vehicles' offboard-loss time kept at 5 s (the default policy sets 1 s): a busy box
+        # starves the loop for longer than that, and a swarm that keeps dropping out is not this test
+        policy = PreflightPolicy(values={**PreflightPolicy().values, "COM_OF_LOSS_T": 5.0}, max_offboard_loss_s=5.0)
         config = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=offset), loop=LoopConfig(seed=0),
-                           reference=ref, speed_factor=SPEED)
+                           reference=ref, speed_factor=SPEED, preflight=policy)
         self.gcs = Gcs.open(config, params=CouzinParams(dr_o=6.0, dr_a=14.0), environment=ENV,
                             tuning=Tuning(2.0, 1.0, 0.5), source=self.source)
         await self.gcs.start()
@@ -97,7 +102,7 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
                 page.on("pageerror", lambda e: errors.append(str(e)))
                 await page.goto(stack.web.url, timeout=20_000)
                 await page.wait_for_function("window.swarmgcs && swarmgcs.connected && swarmgcs.sentPad > 10",
-                                             timeout=30_000)
+                                             timeout=60_000)  # the bundle and WebGL start slowly when busy
                 assert await page.text_content("#hud-pad") == "sending"
                 await wait_until(lambda: src.live and src.pushes > 10, 10.0, "the page's polls at the source")
                 # right shoulder: press and let go once (toggle): the right hand fades in

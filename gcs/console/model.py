@@ -183,13 +183,14 @@ class SwarmSummary:
     min_separation_m: float
     mean_u: float  # mean |alpha * u_i| over members
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (LoopSnapshot)
-    # the science's live autonomy and bound figures (issue 18), None while the snapshot has none
-    retention: tuple[tuple[str, float | None], ...] = ()
+    # the science's live autonomy and bound figures (issue 18; gcs.loop.aids.live_figures), each
+    # (label, value or None); empty while the snapshot has none of them
+    live: tuple[tuple[str, float | None], ...] = ()
 
 
 # LoopSnapshot fields the swarm panel shows when the loop provides them (label, field name)
-RETENTION_FIELDS = (("turn agree", "turn_agreement"), ("intrusion", "intrusion_median"),
-                    ("bound binds", "bound_bind_fraction"))
+LIVE_FIELDS = (("turn agree", "turn_agreement"), ("intrusion", "intrusion_median"),
+               ("bound binds", "bound_bind_fraction"))
 
 
 def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
@@ -201,7 +202,14 @@ def swarm_summary(snap: LoopSnapshot) -> SwarmSummary:
     return SwarmSummary(snap.t_s, snap.tick, f.n, int(f.in_offboard.sum()), int(members.sum()),
                         float(snap.polarisation), float(snap.milling), centroid,  # type: ignore[arg-type]
                         float(snap.min_separation_m), mean_u, float(snap.autonomy_share),
-                        tuple((label, _optional(getattr(snap, name, None))) for label, name in RETENTION_FIELDS))
+                        _live(snap))
+
+
+def _live(snap: LoopSnapshot) -> tuple[tuple[str, float | None], ...]:
+    """The science's figures the snapshot carries ((label, value) for each, None where that one is
+    missing), or () when it carries none: the panel then shows the autonomy figures."""
+    values = tuple((label, _optional(getattr(snap, name, None))) for label, name in LIVE_FIELDS)
+    return values if any(v is not None for _, v in values) else ()
 
 
 def _optional(value: object) -> float | None:

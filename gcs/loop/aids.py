@@ -6,7 +6,9 @@ console and the 3-D view draw these and compute no physics):
   centroid;
 * ``pulled_toward_solid``: the members whose push points at a wall's solid part less than
   ``near_m`` ahead (the ray along the push meets the solid): what the "pulling toward a wall"
-  warning counts.
+  warning counts;
+* ``live_figures``: this tick's figures of the science's autonomy (issue 18; the run's own are the
+  recorder's, ``gcs/loop/metrics.py``), for the swarm panel, once the tick carries them.
 
 Pure functions on arrays.
 """
@@ -15,9 +17,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.loop import metrics as _metrics
 from gcs.types import Wall
 
-__all__ = ["NEAR_SOLID_M", "mean_push_ned", "pulled_toward_solid"]
+__all__ = ["LIVE_FIGURES", "NEAR_SOLID_M", "live_figures", "mean_push_ned", "pulled_toward_solid"]
+
+# the LoopSnapshot fields live_figures fills (None while the loop has no such figure)
+LIVE_FIGURES = ("turn_agreement", "intrusion_median", "bound_bind_fraction")
 
 NEAR_SOLID_M = 6.0  # a push toward a solid counts within this distance of it (two avoidance ranges)
 PUSH_MIN = 0.05  # and only a push at least this large (units of d_i)
@@ -50,3 +56,27 @@ def pulled_toward_solid(pos_ned: np.ndarray, alpha_u_ned: np.ndarray, members: n
             hit |= wall.contains(ahead)
     out[ok] = hit
     return out
+
+
+def live_figures(out: object, members: np.ndarray, influenced: bool) -> dict[str, float | None]:
+    """This tick's turn agreement (median over the members of the cosine between the executed and
+    the operator-free turn), intrusion (median over the members, the recorder's ``intrusion``)
+    and bound bind fraction (share of the members a bound of the law binds). Each is None while
+    the tick output carries no such per-agent figure (``turn_cos`` and ``bound`` come with the
+    science's tick; before it the swarm panel shows the autonomy share and |α u|) or while no
+    hand influences the swarm."""
+    figures: dict[str, float | None] = dict.fromkeys(LIVE_FIGURES)
+    m = np.asarray(members, dtype=bool)
+    turn, bound = getattr(out, "turn_cos", None), getattr(out, "bound", None)
+    if not influenced or not m.any() or (turn is None and bound is None):
+        return figures
+    if turn is not None:
+        tc = np.asarray(turn, dtype=float)[m]
+        tc = tc[np.isfinite(tc)]
+        figures["turn_agreement"] = float(np.median(tc)) if tc.size else None
+    if bound is not None:
+        figures["bound_bind_fraction"] = float(np.asarray(bound, dtype=bool)[m].mean())
+    intrusion = getattr(_metrics, "intrusion", None)  # the science's definition, landed with the two above
+    if intrusion is not None:
+        figures["intrusion_median"] = float(np.median(intrusion(out.desired_ned, out.alpha_u_ned, m)))  # type: ignore[attr-defined]
+    return figures

@@ -23,7 +23,7 @@ from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
-from gcs.loop.aids import mean_push_ned, pulled_toward_solid
+from gcs.loop.aids import live_figures, mean_push_ned, pulled_toward_solid
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
@@ -86,6 +86,11 @@ class LoopSnapshot:
     # of d_i), and the sysids of members near a wall's solid part whose push points into it
     push_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     pulled_toward_solid: tuple[int, ...] = ()
+    # this tick's autonomy figures of the science (gcs.loop.aids.live_figures), None until the
+    # tick carries them or while no hand influences the swarm
+    turn_agreement: float | None = None
+    intrusion_median: float | None = None
+    bound_bind_fraction: float | None = None
 
 
 class SwarmLoop:
@@ -332,9 +337,11 @@ class SwarmLoop:
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
-        push, toward = np.zeros(3), ()
+        push, toward, live = np.zeros(3), (), {}
         if out is not None and pair is not None:
             push = mean_push_ned(out.alpha_u_ned, members)
+            influenced = self.tuning.alpha > 0 and max(pair.left.active_weight, pair.right.active_weight) > 0
+            live = live_figures(out, members, influenced)
             if self.environment.walls:
                 toward = tuple(sysids[pulled_toward_solid(fleet.pos_ned, out.alpha_u_ned, members,
                                                           self.environment.walls)].tolist())
@@ -349,7 +356,7 @@ class SwarmLoop:
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
-            push_ned=push, pulled_toward_solid=toward,
+            push_ned=push, pulled_toward_solid=toward, **live,
         )
         if self._log is not None:
             self._log.write(

@@ -204,7 +204,9 @@ def _serve(port: Any, settings: ConsoleSettings, run_dir: Path, args: argparse.N
     if metrics is not None:  # the kinematic backend: the flight replayed from its recording
         print(f"console: {run_dir}/metrics.json (the recording replayed): traversed={metrics.get('traversed')} "
               f"traverse_time_s={metrics.get('traverse_time_s')} agents_breached_wall={metrics.get('agents_breached_wall')}")
-    print(f"console: logs in {run_dir}/ (ticks.jsonl, operator.jsonl, inputs.jsonl, tlogs/, swarmgcs.log)")
+    kept = [name for name in ("ticks.jsonl", "operator.jsonl", "inputs.jsonl", "replay.toml", "tlogs/", "swarmgcs.log")
+            if (run_dir / name.rstrip("/")).exists()]
+    print(f"console: logs in {run_dir}/ ({', '.join(kept) or 'none written'})")
     if port.status == PortStatus.FAILED:
         print(f"swarmgcs console: {port.status_detail}", file=sys.stderr)
         return 1

@@ -86,6 +86,7 @@ class KinematicPort:
         self.status = PortStatus.STARTING
         self.status_detail = ""
         self.quit_result = None
+        self.flies_vehicles = False  # the console hides what only vehicles have (the pre-flight panel)
         self.trajectory: list[_Tick] = []  # what was flown (positions and headings per step), for checks
         self.metrics: dict[str, Any] | None = None
         self._latest: LoopSnapshot | None = None
@@ -162,8 +163,8 @@ class KinematicPort:
         steps = int(round(sc.duration_s / params.tau_s))
         self.status = PortStatus.READY
         self._ready.set()
-        self.note("kinematic", f"{state.n} agents, {sc.duration_s:g} s at {self.speed_factor:g}x real time "
-                               f"(seed {sc.seed}); fleet actions and tuning changes are refused")
+        self.note("kinematic", f"{state.n} agents, {sc.duration_s:g} s at {self.speed_factor:g}x real time, seed {sc.seed}")
+        self.note("kinematic", "no vehicles: fleet actions and tuning changes are refused")
         wall0 = time.monotonic()
         flown = 0
         try:

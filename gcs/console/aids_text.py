@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-__all__ = ["COMPASS", "direction_name", "hand_key_help", "push_text"]
+__all__ = ["COMPASS", "direction_name", "hand_key_help", "plane_offset_text", "push_text"]
 
 COMPASS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
 # the keyboard hand keys (gcs/console/keymap.py) and the operator-frame axis each moves along
@@ -48,6 +48,18 @@ def hand_key_help(normal_ned: np.ndarray, yaw_deg: float = 0.0) -> str:
     if along:
         text += f"; {' '.join(along)} slide it (no effect)"
     return text
+
+
+def plane_offset_text(normal_ned: np.ndarray, pos_ned: np.ndarray, centroid_ned: np.ndarray) -> str:
+    """Where the plane stands from the swarm's centroid along its normal: 'plane 5.4 m N of the
+    swarm' ('at the swarm' within 5 cm, '' without a centroid). Across the plane is what pulls."""
+    n = np.asarray(normal_ned, dtype=float)
+    ahead = float(np.dot(n, np.asarray(pos_ned, dtype=float) - np.asarray(centroid_ned, dtype=float)))
+    if not math.isfinite(ahead):
+        return ""
+    if abs(ahead) < 0.05:
+        return "plane at the swarm"
+    return f"plane {abs(ahead):.1f} m {direction_name(n if ahead > 0 else -n)} of the swarm"
 
 
 def push_text(push_ned: np.ndarray | None) -> str:

@@ -8,7 +8,7 @@ from console_fakes import CANYON, make_fleet, make_snapshot
 
 from apps import console as cli
 from gcs.console.map_render import MapLayers, MapView, heading_glyph, render_map
-from gcs.console.model import SafetyCounter, Severity, fleet_rows, nearest_neighbour_m
+from gcs.console.model import SafetyCounter, Severity, SwarmSummary, fleet_rows, nearest_neighbour_m
 from gcs.console.tuning_edit import InvalidValue, Settings, TuningEditor, field_value
 from gcs.types import (
     ControllerPair,
@@ -112,6 +112,38 @@ def test_aid_labels_say_what_each_key_does_and_where_the_push_goes() -> None:
     assert hand_key_help(np.array([0.0, 1.0, 0.0]), yaw_deg=90.0).startswith("faces E: w/s move it across")
     assert push_text(np.array([0.2, 0.2, 0.0])) == "swarm pushed NE, |α·ū| 0.28" and push_text(None) == "no push"
     assert direction_name(np.array([0.0, 0.0, 1.0])) == "down"
+
+
+def test_the_plane_says_where_it_stands_from_the_swarm() -> None:
+    from gcs.console.aids_text import plane_offset_text
+
+    c = np.array([0.0, 0.0, -10.0])
+    north = np.array([1.0, 0.0, 0.0])
+    assert plane_offset_text(north, c + [5.4, 3.0, 0.0], c) == "plane 5.4 m N of the swarm"  # sliding: no change
+    assert plane_offset_text(north, c - [2.0, 0.0, 0.0], c) == "plane 2.0 m S of the swarm"
+    assert plane_offset_text(np.array([0.0, 1.0, 0.0]), c + [9.0, 0.01, 0.0], c) == "plane at the swarm"
+    assert plane_offset_text(north, c, np.full(3, np.nan)) == ""
+
+
+def test_the_swarm_panel_shows_the_sciences_figures_or_the_autonomy_ones() -> None:
+    import dataclasses
+    from types import SimpleNamespace
+
+    from gcs.console.widgets.swarm_panel import autonomy_line
+    from gcs.loop.aids import live_figures
+
+    base = SwarmSummary(0.0, 1, 4, 4, 4, 0.5, 0.5, np.zeros(3), 2.0, 0.3, 0.77)
+    assert autonomy_line(base) == "autonomy 0.77   |α u| mean 0.30"  # before the science: its own figures
+    live = dataclasses.replace(base, live=(("turn agree", 0.9), ("intrusion", None), ("bound binds", 0.25)))
+    assert autonomy_line(live) == "turn agree 0.90   intrusion –   bound binds 0.25   autonomy 0.77"
+    m = np.array([True, True, True, False])
+    tick = SimpleNamespace(turn_cos=np.array([1.0, 0.8, np.nan, -1.0]), bound=np.array([True, False, False, True]),
+                           desired_ned=np.tile([1.0, 0, 0], (4, 1)), alpha_u_ned=np.tile([0.2, 0, 0], (4, 1)))
+    got = live_figures(tick, m, influenced=True)
+    assert got["turn_agreement"] == pytest.approx(0.9) and got["bound_bind_fraction"] == pytest.approx(1 / 3)
+    assert got["intrusion_median"] in (None, 0.0)  # a push the same for every member intrudes nothing
+    assert set(live_figures(tick, m, influenced=False).values()) == {None}
+    assert set(live_figures(SimpleNamespace(), m, influenced=True).values()) == {None}  # a tick without them
 
 
 def test_pulled_toward_solid_counts_members_pushed_into_a_wall() -> None:

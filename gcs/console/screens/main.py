@@ -111,14 +111,15 @@ class ConsoleScreen(ActionKeys):
                 yield SwarmPanel(id="swarm")
                 yield TuningPanel(id="tuning")
                 yield InfluencePanel(id="influence")
-                yield Static("no actions yet: select a vehicle (j/k or a click) for its keys; the footer and ? "
-                             "(help) list them", id="actions")
+                yield Static("no actions yet: j/k or a click selects a vehicle; ? lists the keys", id="actions")
                 yield EventLog(id="log", max_lines=1000, wrap=False, markup=False)
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.query_one("#actions", Static).border_title = "actions"
         self.query_one("#log", RichLog).border_title = "events"
+        # a port without vehicles (the kinematic backend) has nothing to pre-flight
+        self.query_one(PreflightPanel).display = getattr(self.port, "flies_vehicles", True)
         self._show_tuning()
         if self.settings.keymap:
             self.log_line(f"keys: {len(self.settings.keymap)} remapped by {self.settings.keymap_file or 'a keymap'} "

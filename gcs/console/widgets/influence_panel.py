@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from rich.text import Text
 from textual.widgets import Static
 
 from gcs.types import ControllerPair
 
-from ..aids_text import direction_name, hand_key_help, push_text
+from ..aids_text import direction_name, hand_key_help, plane_offset_text, push_text
 from ._text import set_text
 
 
@@ -33,15 +31,13 @@ class InfluencePanel(Static):
             if pose is None:
                 out.append(f"{hand:<5} -\n", style="dim")
                 continue
-            dist = math.nan
-            if np.isfinite(centroid_ned).all():
-                dist = float(np.dot(pose.normal_ned, np.asarray(centroid_ned) - pose.pos_ned))
             style = "bold" if pose.active_weight > 0 else "dim"
             out.append(f"{hand:<5} {'tracked' if pose.valid else 'LOST   '} "
                        f"{'ENGAGED' if pose.engaged else 'free   '} w {pose.weight:.2f} "
-                       f"normal {direction_name(pose.normal_ned):<4} plane→centroid {dist:+.1f} m\n", style=style)
+                       f"normal {direction_name(pose.normal_ned):<4} "
+                       f"{plane_offset_text(pose.normal_ned, pose.pos_ned, centroid_ned)}\n", style=style)
             if key_yaw_deg is not None and hand == active_hand and pose.valid:
-                out.append(f"      {hand_key_help(pose.normal_ned, key_yaw_deg)}\n", style="italic")
+                out.append(f"  {hand_key_help(pose.normal_ned, key_yaw_deg)}\n", style="italic")
         out.append(f"{push_text(push_ned)}  (|α u| mean {mean_u:.2f}, max {max_u:.2f})",
                    style="bold yellow" if push_ned is not None and np.linalg.norm(push_ned) > 1e-3 else "")
         if toward_solid:

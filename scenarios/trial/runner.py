@@ -12,13 +12,14 @@ writes, for every run of ``plan_trials`` (the practice run first),
 * ``inputs.jsonl``: every controller sample the operator produced (``vr_input``'s recording format);
 * ``ticks.jsonl``: the tick log (one JSON object per tick); ``metrics.json``: the run's metrics
   (``swarmgcs run``'s: traversal, wall breaches, order, retention);
-* ``events.jsonl``: the trial's event log (the console's ``operator.jsonl`` for a console trial);
+* ``events.jsonl``: the trial's event log: its start, the console's ``operator.jsonl`` for a
+  console trial, its end;
 * ``tlx.json`` when the NASA-TLX is asked (``tlx``), and ``run/``: the run directory itself.
 
 Scripted operators (``SCRIPTED_KINDS``) fly the kinematic backend headless, as fast as the CPU
 allows; a person (keyboard, gamepad, webxr, openvr) flies in the console (``swarmgcs console``, its
-real UI in this terminal, embedded point vehicles, the swarm started for them) and quits it with
-ctrl+q when done. Each trial directory is written under a hidden name and renamed when complete.
+real UI in this terminal, after pressing Enter when ready) and quits it with ctrl+q when done.
+Each trial directory is written under a hidden name and renamed when complete.
 """
 
 from __future__ import annotations
@@ -212,15 +213,19 @@ def run_one(plan: TrialPlan, where: Path, base: Path, operator: Mapping[str, Any
         try:
             if kind in SCRIPTED_KINDS:
                 metrics = _run_kinematic(stage, scenario_file)
-            else:
+            else:  # a person: a break between runs, and the console when they say so
+                ask(f"trial: {plan.name}{' (practice)' if plan.practice else ''}: press Enter to start the console "
+                    "(ctrl+q in it ends the run) ")
                 metrics = _run_console(stage, scenario_file, kind, fly)
+                oplog = stage / "run" / "operator.jsonl"
+                if oplog.exists():  # the console's own event log, between the trial's start and end
+                    lines = oplog.read_text(encoding="utf-8")
+                    events.write(lines if lines.endswith("\n") or not lines else lines + "\n")
         except ScenarioError as exc:
             shutil.rmtree(stage, ignore_errors=True)
             raise TrialError(str(exc)) from None
         _event(events, "trial_end", traversed=metrics.get("traversed"), traverse_time_s=metrics.get("traverse_time_s"),
                agents_breached_wall=metrics.get("agents_breached_wall"))
-    if kind not in SCRIPTED_KINDS and (stage / "run" / "operator.jsonl").exists():
-        shutil.copyfile(stage / "run" / "operator.jsonl", stage / "events.jsonl")  # the console's own event log
     # flies this trial again: the same scenario and seed, the recorded samples as the operator
     write_scenario(replay_file, final / "scenario.toml", plan.seed,
                    {"kind": "replay", "file": str((final / "inputs.jsonl").resolve())})

@@ -143,3 +143,27 @@ def test_a_trial_is_never_overwritten(trials: Path, small_canyon: Path):
                      say=lambda s: None)
     assert not list((trials / "S01" / "canyon").glob(".*"))  # nothing half-written left behind
     np.testing.assert_equal(len(list((trials / "S01" / "canyon").iterdir())), 4)
+
+
+def test_a_persons_trial_waits_for_them_and_keeps_the_consoles_log(small_canyon: Path, tmp_path: Path):
+    """A console kind: the subject is asked before each run, and the console's operator log sits
+    between the trial's start and end (a stand-in for the console writes what its kinematic backend
+    does: the recording, the replay's timeseries and metrics, the operator log)."""
+    from scenarios.run import execute
+
+    asked: list[str] = []
+
+    def fly(scenario_file: Path, kind: str, run_dir: Path) -> int:
+        assert kind == "keyboard" and asked, "the console starts only after the subject said so"
+        execute(scenario_file, backend="kinematic", out_dir=run_dir / "replay", overrides={"operator.kind": "none"},
+                plots=False, quiet=True, record_path=run_dir / "inputs.jsonl")
+        (run_dir / "replay" / "metrics.json").replace(run_dir / "metrics.json")
+        (run_dir / "operator.jsonl").write_text('{"kind": "hand", "verb": "toggle", "hand": "right"}\n', encoding="utf-8")
+        return 0
+
+    [trial] = run_protocol(small_canyon, operator={"kind": "keyboard"}, subject="P1", trials=1, out=tmp_path,
+                           practice=False, ask=lambda q: asked.append(q) or "", say=lambda s: None, fly=fly)
+    assert len(asked) == 1 and "press Enter" in asked[0]
+    kinds = [json.loads(line)["kind"] for line in (trial / "events.jsonl").read_text().splitlines()]
+    assert kinds == ["trial_start", "hand", "trial_end"]
+    assert json.loads((trial / "metrics.json").read_text())["backend"] == "console-kinematic"

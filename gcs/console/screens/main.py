@@ -351,11 +351,19 @@ class ConsoleScreen(ActionKeys):
 
     def action_hand_engage(self) -> None:
         if self._hand("toggle", self.active_hand):
-            self.log_line(f"{self.active_hand} hand: engage toggled")
+            self.log_line(f"{self.active_hand} hand: {self._clutch_word(self.active_hand)}")
 
     def action_hand_engage_both(self) -> None:
         if self._hand("toggle", "both"):
-            self.log_line("both hands: engage toggled")
+            self.log_line(f"left hand: {self._clutch_word('left')}, right hand: {self._clutch_word('right')}")
+
+    def _clutch_word(self, hand: str) -> str:
+        """What the clutch now is ('engaged (fading in)' / 'free (fading out)'), as the keyboard holds it."""
+        kb = self._keyboard()
+        state = getattr(kb, "hand_state", None)
+        if state is None:
+            return "engage toggled"
+        return "engaged (fading in)" if state(hand)[2] else "free (fading out)"
 
     def action_hand_reset(self) -> None:
         self._hand("reset", "both")

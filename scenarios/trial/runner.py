@@ -174,9 +174,11 @@ def run_protocol(scenario: str | Path, *, operator: Mapping[str, Any], subject: 
         raise TrialError(f"--subject: expected a plain name (no '/', not starting with '.'), got {subject!r}")
     try:
         base = resolve_scenario(scenario)
-        load_scenario(base)
+        own = dict(load_scenario(base).operator)
     except (ValueError, ScenarioError) as exc:
         raise TrialError(str(exc)) from None
+    if own.get("kind") == kind:  # the scenario's own table for this kind (as the console and the baseline take it)
+        operator = {**own, **operator}
     try:
         plans = plan_trials(trials, practice)
     except ValueError as exc:

@@ -167,3 +167,17 @@ def test_a_persons_trial_waits_for_them_and_keeps_the_consoles_log(small_canyon:
     kinds = [json.loads(line)["kind"] for line in (trial / "events.jsonl").read_text().splitlines()]
     assert kinds == ["trial_start", "hand", "trial_end"]
     assert json.loads((trial / "metrics.json").read_text())["backend"] == "console-kinematic"
+
+
+def test_a_scripted_kind_flies_the_scenarios_own_table_for_it(small_canyon: Path, tmp_path: Path):
+    """``--operator canyon`` on a scenario whose operator is a tuned canyon flies that canyon, as the
+    baseline of the report does (they were two operators under one name)."""
+    from scenarios.config import load_scenario
+
+    tuned = tmp_path / "tuned.toml"
+    tuned.write_text(f'extends = "{small_canyon}"\n[operator]\nkind = "canyon"\nstart_s = 4.0\nlead_m = 7.0\n',
+                     encoding="utf-8")
+    [trial] = run_protocol(tuned, operator={"kind": "canyon"}, subject="S9", trials=1, out=tmp_path / "t",
+                           practice=False, say=lambda s: None)
+    op = load_scenario(trial / "scenario.toml").operator
+    assert op["kind"] == "canyon" and op["start_s"] == 4.0 and op["lead_m"] == 7.0

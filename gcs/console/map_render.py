@@ -211,11 +211,16 @@ def render_map(cols: int, rows: int, layers: MapLayers, view: MapView) -> Text:
         c = pos[finite].mean(axis=0)
         push = layers.push_ned
         if push is not None and np.isfinite(push).all() and math.hypot(push[0], push[1]) > 1e-3:
-            # the mean push alpha*u at the centroid: a full d_i (1) is half the map's half-height
+            # the mean push alpha*u, from the swarm's edge on the centroid's side it points to (drawn
+            # from the centroid it hid under the agents): a full d_i (1) is half the map's half-height
             mag = math.hypot(push[0], push[1])
+            un, ue = push[0] / mag, push[1] / mag
+            ahead = (pos[finite, 0] - c[0]) * un + (pos[finite, 1] - c[1]) * ue
+            edge = max(float(ahead.max()), 0.0) + 2 * m
             length = max(min(mag, 1.0) * 0.5 * min(half_e, half_n), 4 * m)
-            tip = (c[0] + push[0] / mag * length, c[1] + push[1] / mag * length)
-            canvas.line(*xy(c[0], c[1]), *xy(*tip), PUSH_STYLE)
+            start = (c[0] + un * edge, c[1] + ue * edge)
+            tip = (start[0] + un * length, start[1] + ue * length)
+            canvas.line(*xy(*start), *xy(*tip), PUSH_STYLE)
             tx, ty = xy(*tip)
             canvas.put(int(tx // 2), int(ty // 4), heading_glyph(float(push[0]), float(push[1])), PUSH_STYLE)
         x, y = xy(c[0], c[1])

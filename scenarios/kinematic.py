@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from gcs.types import ControllerPair, SwarmState, SwarmView
 from scenarios.config import Scenario, ScenarioError
 from gcs.loop.metrics import MetricsRecorder, make_recorder
 
-__all__ = ["KinematicResult", "make_operator", "run_kinematic", "spawn_state"]
+__all__ = ["FROM_SCENARIO", "KinematicResult", "make_operator", "run_kinematic", "spawn_state"]
 
 MAX_TRAJECTORY_AGENTS = 512
 
@@ -79,9 +80,22 @@ class KinematicResult:
     final_state: SwarmState
 
 
+# run_kinematic's ``operator`` default: the scenario's own (make_operator)
+FROM_SCENARIO = object()
+
+
 def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None = None,
-                  record_path: Path | None = None) -> KinematicResult:
-    """Step the model for the scenario's duration; ``record_path`` records the operator (JSONL)."""
+                  record_path: Path | None = None, *, operator: Any = FROM_SCENARIO,
+                  on_step: Callable[[int, SwarmState, ControllerPair | None, np.ndarray | None, Any], None] | None = None,
+                  ) -> KinematicResult:
+    """Step the model for the scenario's duration; ``record_path`` records the operator (JSONL).
+
+    ``operator``: a controller source to fly instead of the scenario's (closed at the end, as the
+    scenario's is; None: no operator). ``on_step(k, state, pair, u, result)`` is called after
+    each step with the state it reached, the pair and influence that made it (None without an
+    operator) and the model's step result: the console's kinematic backend paces and shows the
+    flight from it (``scenarios/live_kinematic.py``), so the flight it shows is this runner's,
+    step for step. An exception from it ends the run (the operator is closed; no metrics)."""
     params = scenario.couzin
     env = scenario.environment
     tuning = scenario.tuning
@@ -89,7 +103,7 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
     state = spawn_state(scenario, rng)
     steps = int(round(scenario.duration_s / params.tau_s))
     recorder = make_recorder(scenario, state.n, keep_trajectories=state.n <= MAX_TRAJECTORY_AGENTS)
-    operator = make_operator(scenario, record_path)
+    operator = make_operator(scenario, record_path) if operator is FROM_SCENARIO else operator
     try:
         u = np.zeros((state.n, 3))
         pair = ControllerPair.idle(0.0)
@@ -116,6 +130,8 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
                 result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active))
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
+            if on_step is not None:
+                on_step(k, state, pair if operator is not None else None, u if operator is not None else None, result)
         recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
                         made_by[1], autonomy_share=made_by[2])
     finally:

@@ -1,9 +1,9 @@
 """The console on the kinematic model: ``swarmgcs console --backend kinematic --scenario S``.
 
-A person flies the scenario's swarm itself, the model stepped as ``swarmgcs run`` steps it
-(``scenarios.kinematic``: the same spawn from the seed, ``swarm.step`` with the same random
-draws, ``influence_field`` on the operator's pair), paced to ``speed_factor`` times real time,
-through the console's real UI. No vehicles, no MAVLink: the fleet grid shows one simulated row
+A person flies the scenario's swarm itself: ``swarmgcs run``'s own runner
+(``scenarios.kinematic.run_kinematic``) with the console's operator as its operator, each step
+shown through its ``on_step`` hook and paced there to ``speed_factor`` times real time, through
+the console's real UI (so whatever the runner's step becomes, the console flies the same). No vehicles, no MAVLink: the fleet grid shows one simulated row
 per agent. Because the steps are the runner's, the session's recording (``RUN_DIR/inputs.jsonl``)
 replayed with ``operator.kind = "replay"`` on the same seed flies the very same swarm: the
 session ends by doing exactly that (``RUN_DIR/metrics.json`` is the replay's metrics, the
@@ -32,11 +32,10 @@ import numpy as np
 from gcs import swarm
 from gcs.console.port_api import ConsoleEvent, PortStatus
 from gcs.console.port_config import SourceTap
-from gcs.influence import influence_field
 from gcs.link import Fleet
 from gcs.loop import GroupResult, LoopSnapshot
 from gcs.loop.aids import mean_push_ned, pulled_toward_solid
-from gcs.types import ControllerPair, CouzinParams, Environment, SwarmView, Tuning
+from gcs.types import ControllerPair, CouzinParams, Environment, Tuning
 from px4_contract import FlightMode
 from scenarios.config import Scenario
 
@@ -154,55 +153,46 @@ class KinematicPort:
 
     # ------------------------------------------------------------------ the model
     def _main(self) -> None:
-        from scenarios.kinematic import spawn_state
+        from scenarios.kinematic import run_kinematic
 
         sc = self.scenario
-        params, env, tuning = sc.couzin, sc.environment, sc.tuning
-        rng = np.random.default_rng(sc.seed)
-        state = spawn_state(sc, rng)  # as run_kinematic: the spawn from the seed, then every step's draws
-        steps = int(round(sc.duration_s / params.tau_s))
         self.status = PortStatus.READY
         self._ready.set()
-        self.note("kinematic", f"{state.n} agents, {sc.duration_s:g} s at {self.speed_factor:g}x real time, seed {sc.seed}")
+        self.note("kinematic", f"{sc.n_agents} agents, {sc.duration_s:g} s at {self.speed_factor:g}x real time, seed {sc.seed}")
         self.note("kinematic", "no vehicles: fleet actions and tuning changes are refused")
         wall0 = time.monotonic()
         flown = 0
+
+        def on_step(k: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, result: Any) -> None:
+            nonlocal flown
+            flown = k + 1  # the recording holds this step's sample: a replay of flown steps ends here
+            self.trajectory.append(_Tick(state.t_s, state.pos_ned, state.heading_ned))
+            # pacing: shown when its time comes; the wait returns early only when quitting
+            if self._stop.wait(max(0.0, wall0 + state.t_s / self.speed_factor - time.monotonic())):
+                raise _Stopped
+            self._publish(k, state, pair, u, result)
+
         try:
-            for k in range(steps):
-                if self._stop.wait(max(0.0, wall0 + state.t_s / self.speed_factor - time.monotonic())):
-                    raise _Stopped  # pacing: the wait returns early only when quitting
-                vel = state.vel_ned(params.speed_m_s)
-                pair = None
-                u = None
-                if self.source is not None:
-                    view = SwarmView(state.t_s, state.pos_ned[state.active], vel[state.active], env)
-                    pair = self.source.sample(state.t_s, view)
-                    u = influence_field(state.pos_ned, vel, pair, tuning)
-                result = swarm.step(state, params, env, rng, u_ned=u, alpha=tuning.alpha)
-                self._publish(k, state, vel, pair, u, result)
-                self.trajectory.append(_Tick(state.t_s, state.pos_ned, state.heading_ned))
-                state = result.state
-                flown = k + 1
+            # swarmgcs run's own runner, stepped with this port's operator: the flight is its flight
+            run_kinematic(sc, operator=self.source, on_step=on_step)
             self.note("kinematic", f"the scenario's {sc.duration_s:g} s are flown; quit (ctrl+q) to leave")
         except _Stopped:
-            self.note("quit", f"quit at t = {state.t_s:.1f} s, before the scenario's {sc.duration_s:g} s")
+            self.note("quit", f"quit at t = {flown * sc.couzin.tau_s:.1f} s, before the scenario's {sc.duration_s:g} s")
         except Exception as exc:  # noqa: BLE001 - the UI shows it; the thread must not die silently
             self.status, self.status_detail = PortStatus.FAILED, f"{type(exc).__name__}: {exc}"
             self.note("error", self.status_detail)
         finally:
             self.status = PortStatus.CLOSING if self.status != PortStatus.FAILED else self.status
-            if self.source is not None:
-                self.source.close()  # the recording is complete under its final name
-            if flown and self.status != PortStatus.FAILED:
-                self.trajectory.append(_Tick(state.t_s, state.pos_ned, state.heading_ned))
-                self._replay_metrics(flown * params.tau_s)
+            if flown and self.status != PortStatus.FAILED:  # the recording is complete: the runner closed it
+                self._replay_metrics(flown * sc.couzin.tau_s)
             if self.status != PortStatus.FAILED:
                 self.status = PortStatus.CLOSED
             self._done.set()
 
-    def _publish(self, tick: int, state: Any, vel: np.ndarray, pair: ControllerPair | None, u: np.ndarray | None,
-                 result: Any) -> None:
+    def _publish(self, tick: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, result: Any) -> None:
+        """The snapshot of the state a step reached, with the pair, influence and push that made it."""
         n = state.n
+        vel = state.vel_ned(self.scenario.couzin.speed_m_s)
         members = np.asarray(state.active, dtype=bool)
         alpha_u = np.asarray(result.alpha_u_ned) if u is not None else np.zeros((n, 3))
         p, m = swarm.polarisation(state.heading_ned, members), swarm.milling(state.pos_ned, state.heading_ned, members)

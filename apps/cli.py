@@ -34,7 +34,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("apps.bench", "benchmarks that print figures and ratios"),
     "vehicles": ("vehicles.launcher", "start N simulated PX4-like vehicles on PX4 SITL ports"),
     "vr": ("apps.vr", "VR controller tools: probe, calibrate, record"),
-    "view": ("apps.view", "serve the 3-D view (and WebXR input) in the browser"),
+    "view": ("apps.view", "serve the 3-D view (and WebXR or gamepad input) in the browser"),
     "console": ("apps.console", "the operator console (Textual)"),
     "chaos": ("apps.chaos", "run the fault suite and print its figures"),
     "keys": ("apps.keys", "MAVLink signing keys"),

@@ -1,4 +1,4 @@
-"""``swarmgcs view``: the 3-D view (and WebXR input) in the browser.
+"""``swarmgcs view``: the 3-D view (and WebXR or gamepad input) in the browser.
 
     swarmgcs view --embedded 16 --autostart                  # 16 F450s, swarm started
     swarmgcs view --scenario scenarios/canyon.toml --embedded 16 --autostart

@@ -30,6 +30,8 @@ __all__ = [
 ]
 
 PROTOCOL = "swarmgcs-web/1"
+# LoopSnapshot's optional live figures a frame's metrics carry (None while the loop has none)
+LIVE_METRICS = ("turn_agreement", "intrusion_median", "bound_bind_fraction")
 MAX_MESSAGE_BYTES = 16 * 1024  # a client message longer than this closes its connection (1009)
 CONTROL_TYPES = frozenset({"xr", "xr_release", "gamepad", "gamepad_release"})  # need the token when the server is bound beyond loopback
 CLIENT_TYPES = CONTROL_TYPES | {"auth", "ping"}
@@ -192,6 +194,9 @@ def frame_message(*, seq: int, snap: Any, fleet: Any, pair: ControllerPair | Non
             "p_group": None if snap is None else _num(snap.polarisation, 3),
             "m_group": None if snap is None else _num(snap.milling, 3),
             "autonomy_share": None if snap is None else _num(snap.autonomy_share, 3),
+            # the science's live figures (LoopSnapshot fields, gcs.loop.aids.live_figures), None
+            # until the loop has them
+            **{k: _num(v, 3) if (v := getattr(snap, k, None)) is not None else None for k in LIVE_METRICS},
             "min_separation_m": None if snap is None else _num(snap.min_separation_m, 2),
             "members": int(members.sum()),
         },

@@ -136,7 +136,11 @@ function hud(f) {
   $("hud-B").textContent = f.tuning ? diag(f.tuning.B) : "–";
   $("hud-p").textContent = fmt(f.metrics.p_group, 2);
   $("hud-m").textContent = fmt(f.metrics.m_group, 2);
-  $("hud-autonomy").textContent = fmt(f.metrics.autonomy_share, 2);
+  // the science's live figures when the loop has them (turn agreement, intrusion, bound binds)
+  const live = [["turn", "turn_agreement"], ["intr", "intrusion_median"], ["bound", "bound_bind_fraction"]]
+    .filter(([, k]) => f.metrics[k] !== null && f.metrics[k] !== undefined);
+  $("hud-autonomy").textContent = fmt(f.metrics.autonomy_share, 2)
+    + live.map(([label, k]) => ` · ${label} ${fmt(f.metrics[k], 2)}`).join("");
   const l = f.link;
   const link = $("hud-link");
   link.textContent = `${l.ok}/${l.vehicles}${l.packet_loss_mean ? ` loss ${fmt(100 * l.packet_loss_mean, 0)}%` : ""}`;

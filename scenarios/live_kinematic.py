@@ -34,7 +34,7 @@ from gcs.console.port_api import ConsoleEvent, PortStatus
 from gcs.console.port_config import SourceTap
 from gcs.link import Fleet
 from gcs.loop import GroupResult, LoopSnapshot
-from gcs.loop.aids import mean_push_ned, pulled_toward_solid
+from gcs.loop.aids import live_figures, mean_push_ned, pulled_toward_solid
 from gcs.types import ControllerPair, CouzinParams, Environment, Tuning
 from px4_contract import FlightMode
 from scenarios.config import Scenario
@@ -199,6 +199,9 @@ class KinematicPort:
         nn = swarm.nearest_neighbour_distances(state.pos_ned, members)
         fleet = kinematic_fleet(state.t_s, state.pos_ned, vel)
         toward = pulled_toward_solid(state.pos_ned, alpha_u, members, self.environment.walls) if u is not None else ()
+        tuning = self.scenario.tuning
+        influenced = pair is not None and tuning.alpha > 0 and max(pair.left.active_weight, pair.right.active_weight) > 0
+        live = live_figures(result, members, influenced)  # the step's own figures, once it has them (issue 18)
         self._latest = LoopSnapshot(
             tick=tick, t_s=state.t_s, fleet=fleet, members=members, swarm_running=True, tuning=self.scenario.tuning,
             params=self.scenario.couzin, heading_ned=state.heading_ned, u_ned=u if u is not None else np.zeros((n, 3)),
@@ -206,7 +209,7 @@ class KinematicPort:
             min_separation_m=float(nn.min()) if nn.size else math.inf, left=(), events=(), tick_compute_s=0.0,
             autonomy_share=float(swarm.autonomy_share(result.desired_ned, alpha_u if u is not None else None, members)),
             push_ned=mean_push_ned(alpha_u, members) if u is not None else np.zeros(3),
-            pulled_toward_solid=tuple(int(s) for s in np.flatnonzero(toward) + 1) if u is not None else ())
+            pulled_toward_solid=tuple(int(s) for s in np.flatnonzero(toward) + 1) if u is not None else (), **live)
 
     def _replay_metrics(self, duration_s: float) -> None:
         """The flight's metrics: its recording replayed on the same seed for the time flown, as

@@ -21,6 +21,7 @@ import numpy as np
 __all__ = [
     "CouzinParams",
     "ControllerPair",
+    "DampingOn",
     "ControllerPose",
     "Environment",
     "InfluenceSign",
@@ -67,13 +68,35 @@ class InfluenceSign(enum.StrEnum):
     LITERAL = "literal"  # u = +[B(...) + K(...)]: the sign as printed in the paper
 
 
+class DampingOn(enum.StrEnum):
+    """Whose velocity eq. (7)'s damper compares with the plane's (docs/maths.md)."""
+
+    AGENT = "agent"  # each agent's own (eq. 7): damps relative motion, a mill's circulation too
+    CENTROID = "centroid"  # the swarm's mean velocity, for every agent: a uniform macroscopic damper
+
+
+def _optional_positive(value: object, what: str) -> float | None:
+    """None for None or 0 (the bound is off); else a finite float > 0."""
+    if value is None:
+        return None
+    x = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(x) or x < 0.0:
+        raise ValueError(f"{what} must be finite and >= 0 (0 or None: off), got {value!r}")
+    return x if x > 0.0 else None
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Tuning:
     """What the operator tunes live: gain alpha (dimensionless), stiffness K (1/m), damping B (s/m).
 
     K and B accept a scalar (times identity), a 3-vector (diagonal) or a 3x3 matrix.
-    ``u_max`` (our addition, not the paper's): a limit on the norm of each agent's alpha*u_i
-    (dimensionless, in units of the model's d_i); None = no limit (eq. 7 as printed).
+    ``stroke_m`` (l, m) and ``stroke_speed_m_s`` (v_s, m/s): the spring's and the damper's
+    stroke; their terms saturate as l tanh(x/l) and v_s tanh(v/v_s) (None: linear, eq. 7 as
+    printed). ``damping_on``: the damper compares each agent's velocity (eq. 7) or the
+    swarm's mean velocity with the plane's. ``gate_repulsion``: no influence for an agent
+    with a neighbour in its zone of repulsion (Couzin's repulsion priority kept).
+    ``u_max``: an optional authority limit on the norm of each agent's alpha*u_i (units of the
+    model's d_i); None = no limit. None of the bounds is the paper's (docs/maths.md).
     """
 
     alpha: float
@@ -81,6 +104,10 @@ class Tuning:
     B: np.ndarray = field(default_factory=lambda: 0.5 * np.eye(3))
     sign: InfluenceSign = InfluenceSign.RESTORING
     u_max: float | None = None
+    stroke_m: float | None = None
+    stroke_speed_m_s: float | None = None
+    damping_on: DampingOn = DampingOn.AGENT
+    gate_repulsion: bool = False
 
     def __post_init__(self) -> None:
         alpha = float(self.alpha)
@@ -92,15 +119,23 @@ class Tuning:
             if not math.isfinite(u_max) or u_max <= 0.0:
                 raise ValueError(f"Tuning.u_max must be finite and > 0 (or None), got {self.u_max!r}")
             object.__setattr__(self, "u_max", u_max)
+        object.__setattr__(self, "stroke_m", _optional_positive(self.stroke_m, "Tuning.stroke_m"))
+        object.__setattr__(self, "stroke_speed_m_s", _optional_positive(self.stroke_speed_m_s, "Tuning.stroke_speed_m_s"))
         object.__setattr__(self, "K", _matrix3(self.K, "Tuning.K"))
         object.__setattr__(self, "B", _matrix3(self.B, "Tuning.B"))
         object.__setattr__(self, "sign", InfluenceSign(self.sign))
+        object.__setattr__(self, "damping_on", DampingOn(self.damping_on))
+        object.__setattr__(self, "gate_repulsion", bool(self.gate_repulsion))
 
     def same_as(self, other: Tuning) -> bool:
         return (
             self.alpha == other.alpha
             and self.sign == other.sign
             and self.u_max == other.u_max
+            and self.stroke_m == other.stroke_m
+            and self.stroke_speed_m_s == other.stroke_speed_m_s
+            and self.damping_on == other.damping_on
+            and self.gate_repulsion == other.gate_repulsion
             and np.array_equal(self.K, other.K)
             and np.array_equal(self.B, other.B)
         )
@@ -108,7 +143,9 @@ class Tuning:
     def with_(self, **changes: object) -> Tuning:
         """A copy with some fields replaced (validated again)."""
         values: dict[str, object] = {"alpha": self.alpha, "K": self.K, "B": self.B, "sign": self.sign,
-                                     "u_max": self.u_max}
+                                     "u_max": self.u_max, "stroke_m": self.stroke_m,
+                                     "stroke_speed_m_s": self.stroke_speed_m_s, "damping_on": self.damping_on,
+                                     "gate_repulsion": self.gate_repulsion}
         values.update(changes)
         return Tuning(**values)  # type: ignore[arg-type]
 
@@ -328,6 +365,8 @@ class Environment:
     ``ceiling_d_m``: a ceiling (None: none). ``geofence_min_ned``/``geofence_max_ned``: an
     axis-aligned box (None: none). ``avoid_range_m``: how far ahead obstacles are sensed.
     ``min_separation_m``: closer than this to another agent is a safety event.
+    ``wall_margin_m``: the clearance a solid keeps from an agent beyond what its turn needs (a
+    solid is a repulsion neighbour within ``wall_margin_m + R (1 - sin beta)``, docs/swarm.md).
     """
 
     ground: bool = False
@@ -339,6 +378,7 @@ class Environment:
     walls: tuple[Wall, ...] = ()
     avoid_range_m: float = 3.0
     min_separation_m: float = 0.5
+    wall_margin_m: float = 1.0
 
     def __post_init__(self) -> None:
         if (self.geofence_min_ned is None) != (self.geofence_max_ned is None):
@@ -353,6 +393,8 @@ class Environment:
         object.__setattr__(self, "walls", tuple(self.walls))
         if self.avoid_range_m <= 0 or self.min_separation_m < 0:
             raise ValueError("Environment.avoid_range_m must be > 0 and min_separation_m >= 0")
+        if not (math.isfinite(self.wall_margin_m) and self.wall_margin_m >= 0):
+            raise ValueError(f"Environment.wall_margin_m must be finite and >= 0, got {self.wall_margin_m!r}")
         if self.ceiling_d_m is not None and self.ground and self.ceiling_d_m >= self.ground_d_m:
             raise ValueError("Environment.ceiling_d_m must be above the ground (smaller d)")
 
@@ -372,6 +414,9 @@ class SwarmView:
     pos_ned: np.ndarray  # (N,3) m, active agents only
     vel_ned: np.ndarray  # (N,3) m/s, active agents only
     environment: Environment = field(default_factory=Environment)
+    # the influence settings in force (alpha, K, B, strokes), as the console shows them to a
+    # person: a scripted operator that regulates its push reads them here; None: unknown
+    tuning: Tuning | None = None
 
     @property
     def centroid_ned(self) -> np.ndarray:

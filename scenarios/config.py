@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.types import NOISE_ORDERS, CouzinParams, Environment, InfluenceSign, Tuning, Wall
+from gcs.types import NOISE_ORDERS, CouzinParams, DampingOn, Environment, InfluenceSign, Tuning, Wall
 
 __all__ = [
     "SCHEMA",
@@ -94,12 +94,17 @@ SCHEMA: dict[str, Key] = {
     "environment.walls": Key("walls", [], "walls across the path: tables with north_m, thickness_m, gap_east_min_m, gap_east_max_m"),
     "environment.avoid_range_m": Key("float", 3.0, "obstacles are sensed this far ahead (m)", _pos, "> 0"),
     "environment.min_separation_m": Key("float", 0.5, "closer than this to another agent is a safety event (m)", _nonneg, ">= 0"),
+    "environment.wall_margin_m": Key("float", 1.0, "a wall is a repulsion neighbour within this margin plus the turn's clearance R(1 − sin β) (m; docs/swarm.md)", _nonneg, ">= 0"),
     # influence (seed eqs. 5-7)
     "influence.alpha": Key("float", 0.0, "gain α: how much control is taken from the swarm", _nonneg, ">= 0"),
     "influence.K": Key("matrix3", [1.0, 1.0, 1.0], "stiffness K (1/m): 3-list = diagonal, or 3x3"),
     "influence.B": Key("matrix3", [0.5, 0.5, 0.5], "damping B (s/m): 3-list = diagonal, or 3x3"),
     "influence.u_max": Key("optional_float", None, "our addition, not the paper's: largest norm of α·u_i per agent (units of d_i); unset or 0: no limit (eq. 7 as printed)", _nonneg, ">= 0"),
     "influence.sign": Key("str", "restoring", "sign of eq. 7: restoring (-, default) or literal (+, as printed)", choices=("restoring", "literal")),
+    "influence.stroke_m": Key("optional_float", None, "our bound, not the paper's: the spring's stroke l (m); f_K = l·tanh(n·(x_i − x_c)/l); unset or 0: linear (eq. 7 as printed)", _nonneg, ">= 0"),
+    "influence.stroke_speed_m_s": Key("optional_float", None, "our bound, not the paper's: the damper's stroke speed v_s (m/s); f_B = v_s·tanh(n·Δv/v_s); unset or 0: linear", _nonneg, ">= 0"),
+    "influence.damping_on": Key("str", "agent", "the damper compares each agent's velocity with the plane's (agent, eq. 7) or the swarm's mean velocity (centroid: a uniform damper)", choices=("agent", "centroid")),
+    "influence.gate_repulsion": Key("bool", False, "no influence on an agent with a neighbour in its zone of repulsion (Couzin's repulsion priority kept under influence)"),
     # world reference (sitl backend: where world NED's origin is on Earth)
     "world.ref_lat_deg": Key("float", PX4_SITL_HOME[0], "latitude of the world NED origin (deg)", lambda x: -90 <= x <= 90, "in [-90, 90]"),
     "world.ref_lon_deg": Key("float", PX4_SITL_HOME[1], "longitude of the world NED origin (deg)", lambda x: -180 <= x <= 180, "in [-180, 180]"),
@@ -325,9 +330,12 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
         geofence_max_ned=None if gf_max is None else np.array(gf_max),
         walls=tuple(Wall(**w) for w in values["environment.walls"]),
         avoid_range_m=values["environment.avoid_range_m"], min_separation_m=values["environment.min_separation_m"],
+        wall_margin_m=values["environment.wall_margin_m"],
     )
     tuning = Tuning(alpha=values["influence.alpha"], K=values["influence.K"], B=values["influence.B"],
-                    sign=InfluenceSign(values["influence.sign"]), u_max=values["influence.u_max"] or None)
+                    sign=InfluenceSign(values["influence.sign"]), u_max=values["influence.u_max"] or None,
+                    stroke_m=values["influence.stroke_m"], stroke_speed_m_s=values["influence.stroke_speed_m_s"],
+                    damping_on=DampingOn(values["influence.damping_on"]), gate_repulsion=values["influence.gate_repulsion"])
     return Scenario(name=name, source=source, values=values, couzin=couzin, environment=environment,
                     tuning=tuning, operator=operator)
 

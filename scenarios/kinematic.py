@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from gcs import swarm
-from gcs.influence import influence_field
+from gcs.influence import influence_terms
 from gcs.types import ControllerPair, SwarmState, SwarmView
 from scenarios.config import Scenario, ScenarioError
-from gcs.loop.metrics import MetricsRecorder, make_recorder
+from gcs.loop.metrics import MetricsRecorder, StepDetail, make_recorder
 
 __all__ = ["KinematicResult", "make_operator", "run_kinematic", "spawn_state"]
 
@@ -92,32 +92,38 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
     operator = make_operator(scenario, record_path)
     try:
         u = np.zeros((state.n, 3))
+        bound = np.zeros(state.n, dtype=bool)
         pair = ControllerPair.idle(0.0)
         u_mean = np.zeros(3)
+        influencing = operator is not None and tuning.alpha != 0.0
         # A state is recorded once the step from it has run: that step's neighbour scan counts
         # the state's close pairs (the safety events) on the way, so the recorder need not
         # (0.9 ms of a 7 ms tick at N = 10 000). What the state's row says about the step that
-        # produced it (influence, hands, autonomy) waits in ``made_by``; the last state counts
-        # its own pairs.
-        made_by = (u.mean(axis=0), (False, False), 1.0)
+        # produced it (influence, hands, autonomy, the law's per-agent detail) waits in
+        # ``made_by``; the last state counts its own pairs.
+        made_by: tuple = (u.mean(axis=0), (False, False), 1.0, None)
         for k in range(steps):
             if operator is not None:
                 vel = state.vel_ned(params.speed_m_s)
-                view = SwarmView(state.t_s, state.pos_ned[state.active], vel[state.active], env)
+                view = SwarmView(state.t_s, state.pos_ned[state.active], vel[state.active], env, tuning)
                 pair = operator.sample(state.t_s, view)
-                u = influence_field(state.pos_ned, vel, pair, tuning)
+                field = influence_terms(state.pos_ned, vel, pair, tuning, state.active)
+                u, bound = field.u_ned, field.bound & state.active
                 u_mean = u[state.active].mean(axis=0)
-            result = swarm.step(state, params, env, rng, u_ned=u if operator is not None else None, alpha=tuning.alpha)
+            result = swarm.step(state, params, env, rng, u_ned=u if operator is not None else None, alpha=tuning.alpha,
+                                gate_repulsion=tuning.gate_repulsion, counterfactual=influencing)
             recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
-                            made_by[1], autonomy_share=made_by[2], close_pairs=result.close_pairs_before)
+                            made_by[1], autonomy_share=made_by[2], close_pairs=result.close_pairs_before,
+                            detail=made_by[3])
             state = result.state
             engaged = (pair.left.active_weight > 0, pair.right.active_weight > 0)
+            detail = StepDetail(result.desired_ned, result.alpha_u_ned, bound, result.zone_counts, result.turn_cos)
             made_by = (u_mean, engaged, swarm.autonomy_share(
-                result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active))
+                result.desired_ned, result.alpha_u_ned if operator is not None else None, state.active), detail)
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
         recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
-                        made_by[1], autonomy_share=made_by[2])
+                        made_by[1], autonomy_share=made_by[2], detail=made_by[3])
     finally:
         if operator is not None:
             operator.close()

@@ -44,6 +44,19 @@ def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> bool | None:
     return True
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _twin_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """alpha = 0 twins (scenarios.twin) go to a cache of this session's own, never the user's
+    (subprocesses inherit the variable)."""
+    old = os.environ.get("SWARMGCS_TWIN_CACHE")
+    os.environ["SWARMGCS_TWIN_CACHE"] = str(tmp_path_factory.mktemp("twins"))
+    yield
+    if old is None:
+        os.environ.pop("SWARMGCS_TWIN_CACHE", None)
+    else:
+        os.environ["SWARMGCS_TWIN_CACHE"] = old
+
+
 @pytest.fixture
 def port_offset() -> Iterator[int]:
     """A port offset for up to 50 vehicles and their GCS, this test's alone until it ends."""

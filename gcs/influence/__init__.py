@@ -1,5 +1,5 @@
-"""The operator's influence on the swarm: the impedance law of the seed paper (eqs. 5-7)."""
+"""The operator's influence: the impedance-control-inspired law of the seed's eqs. 5-7."""
 
-from gcs.influence.law import hand_influence, influence_field, limit_influence
+from gcs.influence.law import InfluenceField, hand_influence, influence_field, influence_terms, limit_influence, stroke
 
-__all__ = ["hand_influence", "influence_field", "limit_influence"]
+__all__ = ["InfluenceField", "hand_influence", "influence_field", "influence_terms", "limit_influence", "stroke"]

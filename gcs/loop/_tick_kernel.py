@@ -23,6 +23,7 @@ from numba import njit
 
 from gcs.safety._kernel import _nan_to_num, safety_kernel
 from gcs.swarm._kernels import autonomy_sum, couzin_allpairs, couzin_celllist, nearest_distances, order_sums, turn
+from gcs.swarm._kernels.walls import shed_into_faces, wall_repulsion
 from gcs.swarm._obstacle_kernels import avoid
 
 __all__ = ["HAND_COLS", "tick_kernel"]
@@ -32,13 +33,36 @@ HAND_COLS = 10
 
 
 @njit(cache=True)
-def _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, u):
-    """u = where(members, limit(sum over hands of s w (B (n.(v - v_c)) n + K (n.(x - x_c)) n)), 0)."""
+def _stroke(x, length):
+    """(l tanh(x / l), |x| > l); (x, False) without a stroke (length NaN)."""
+    if length != length:
+        return x, False
+    return length * math.tanh(x / length), abs(x) > length
+
+
+@njit(cache=True)
+def _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, stroke_m, stroke_v, damp_centroid, u, bound):
+    """u = where(members, limit(sum over hands of s w (B f_B(n.(v - v_c)) n + K f_K(n.(x - x_c)) n)), 0)
+    and the bound flags (``gcs.influence.influence_terms``)."""
     n = pos.shape[0]
     for i in range(n):
         u[i, 0] = 0.0
         u[i, 1] = 0.0
         u[i, 2] = 0.0
+        bound[i] = False
+    mvx = mvy = mvz = 0.0
+    if damp_centroid:  # the members' mean velocity, summed as ndarray.mean sums it
+        cnt = 0
+        for i in range(n):
+            if members[i]:
+                mvx += vel[i, 0]
+                mvy += vel[i, 1]
+                mvz += vel[i, 2]
+                cnt += 1
+        if cnt > 0:
+            mvx /= cnt
+            mvy /= cnt
+            mvz /= cnt
     for h in range(hands.shape[0]):
         w = hands[h, 0]
         if w == 0.0:
@@ -47,7 +71,14 @@ def _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, u):
         f = sign * w
         for i in range(n):
             off = (pos[i, 0] - hands[h, 1]) * nx + (pos[i, 1] - hands[h, 2]) * ny + (pos[i, 2] - hands[h, 3]) * nz
-            rel = (vel[i, 0] - hands[h, 4]) * nx + (vel[i, 1] - hands[h, 5]) * ny + (vel[i, 2] - hands[h, 6]) * nz
+            if damp_centroid:
+                rel = (mvx - hands[h, 4]) * nx + (mvy - hands[h, 5]) * ny + (mvz - hands[h, 6]) * nz
+            else:
+                rel = (vel[i, 0] - hands[h, 4]) * nx + (vel[i, 1] - hands[h, 5]) * ny + (vel[i, 2] - hands[h, 6]) * nz
+            off, b_off = _stroke(off, stroke_m)
+            rel, b_rel = _stroke(rel, stroke_v)
+            if b_off or b_rel:
+                bound[i] = True
             for k in range(3):
                 damping = rel * nx * B[k, 0] + rel * ny * B[k, 1] + rel * nz * B[k, 2]
                 stiffness = off * nx * K[k, 0] + off * ny * K[k, 1] + off * nz * K[k, 2]
@@ -56,23 +87,49 @@ def _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, u):
         if u_max == u_max and alpha != 0.0:  # limit_influence
             norm = alpha * math.sqrt(u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2])
             scale = min(1.0, u_max / max(norm, 1e-300))
+            if scale < 1.0:
+                bound[i] = True
             for k in range(3):
                 u[i, k] = u[i, k] * scale
         if not members[i]:
+            bound[i] = False
             for k in range(3):
                 u[i, k] = 0.0
 
 
 @njit(cache=True)
+def _turn_cosines(head, turned, alone, members, eps, out):
+    """``gcs.swarm.model.turn_cosines``: cos between the two heading changes, NaN where either
+    is shorter than eps or the agent is not a member."""
+    for i in range(head.shape[0]):
+        out[i] = math.nan
+        if not members[i]:
+            continue
+        hx, hy, hz = head[i, 0], head[i, 1], head[i, 2]
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+        ax = turned[i, 0] - hx / hn
+        ay = turned[i, 1] - hy / hn
+        az = turned[i, 2] - hz / hn
+        bx = alone[i, 0] - hx / hn
+        by = alone[i, 1] - hy / hn
+        bz = alone[i, 2] - hz / hn
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        nb = math.sqrt(bx * bx + by * by + bz * bz)
+        if na >= eps and nb >= eps:
+            out[i] = min(1.0, max(-1.0, (ax * bx + ay * by + az * bz) / (na * nb)))
+
+
+@njit(cache=True)
 def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
-                has_pair, hands, B, K, sign, alpha, u_max,
+                has_pair, hands, B, K, sign, alpha, u_max, stroke_m, stroke_v, damp_centroid, gate_repulsion,
                 rr2, ro2, ra2, cos_half, see_all, include_self, normalise, use_celllist,
-                planes, boxes, avoid_range_m, turn_m, avoid_gain, max_turn, noise, noise_sd, noise_first, speed,
+                planes, boxes, avoid_range_m, turn_m, radius_m, wall_margin_m_model, avoid_gain, max_turn, noise,
+                noise_sd, noise_first, speed, turn_eps,
                 age_s, has_age, loss, has_loss, lo_env, hi_env, walls, wall_margin_m, max_age_s, lag_s,
                 loss_time_s, max_loss, fence_horizon_s, restore_m_s, target_sep_m, sep_horizon_s, guard_m,
                 iterations, max_h_m_s, max_v_m_s, max_yaw_step,
                 heading_out, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp, yaw_out,
-                fence_lim, sep_lim, spd_lim, outside, metrics):
+                fence_lim, sep_lim, spd_lim, outside, bound, counts, repelled, turn_cos, metrics):
     """Writes the outputs; ``metrics`` (6,) = autonomy share, closest pair (safety), p_group,
     m_group, nearest-neighbour minimum (present vehicles, inf if fewer than two), members."""
     n = pos_raw.shape[0]
@@ -107,26 +164,48 @@ def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
         head[i, 1] = hy / hn
         head[i, 2] = hz / hn
     if has_pair:
-        _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, u)
+        _influence(pos, vel, members, hands, B, K, sign, alpha, u_max, stroke_m, stroke_v, damp_centroid, u, bound)
     else:
         u[:, :] = 0.0
+        bound[:] = False
     autonomy = math.nan
+    for i in range(n):
+        turn_cos[i] = math.nan
+        repelled[i] = False
+        for k in range(3):
+            counts[i, k] = 0
     if n_members > 0:
         if use_celllist:
-            couzin_celllist(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, desired)
+            couzin_celllist(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, boxes,
+                            desired, counts)
         else:
-            couzin_allpairs(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, desired)
+            couzin_allpairs(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, boxes,
+                            desired, counts)
+        if boxes.shape[0] > 0:
+            wall_repulsion(pos, head, members, boxes, radius_m, wall_margin_m_model, normalise, desired, repelled)
         influenced = desired
-        if has_pair and alpha != 0.0:
+        influencing = has_pair and alpha != 0.0
+        if influencing:
             influenced = np.empty((n, 3))
             for i in range(n):
+                gated = gate_repulsion and counts[i, 0] > 0
                 for k in range(3):
-                    alpha_u[i, k] = alpha * u[i, k]
+                    alpha_u[i, k] = 0.0 if gated else alpha * u[i, k]
+            if boxes.shape[0] > 0:
+                shed_into_faces(pos, members, boxes, radius_m + wall_margin_m_model, alpha_u)
+            for i in range(n):
+                for k in range(3):
                     influenced[i, k] = desired[i, k] + alpha_u[i, k]
         else:
             alpha_u[:, :] = 0.0
-        avoid(pos, head, influenced, members, planes, boxes, avoid_range_m, turn_m, avoid_gain, steered)
+        avoid(pos, head, influenced, members, planes, avoid_range_m, turn_m, avoid_gain, steered)
         turn(head, steered, members, max_turn, noise, noise_sd, noise_first, heading_out)
+        if influencing:  # the same agents from the same state and noise draw, without the operator
+            alone_dir = np.empty((n, 3))
+            alone = np.empty((n, 3))
+            avoid(pos, head, desired, members, planes, avoid_range_m, turn_m, avoid_gain, alone_dir)
+            turn(head, alone_dir, members, max_turn, noise, noise_sd, noise_first, alone)
+            _turn_cosines(head, heading_out, alone, members, turn_eps, turn_cos)
         for i in range(n):  # the new SwarmState normalises its headings once more (the last bit can move)
             hn = math.sqrt(heading_out[i, 0] * heading_out[i, 0] + heading_out[i, 1] * heading_out[i, 1]
                            + heading_out[i, 2] * heading_out[i, 2])

@@ -273,7 +273,7 @@ class SwarmLoop:
             heading = self._heading[rows]
         pair = None
         if self.source is not None and members.any():
-            view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment)
+            view = SwarmView(t_s, fleet.pos_ned[members], fleet.vel_ned[members], self.environment, self.tuning)
             self.pair_sample_perf = time.perf_counter()
             try:
                 pair = self.source.sample(t_s, view)  # type: ignore[attr-defined]

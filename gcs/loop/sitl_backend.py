@@ -30,7 +30,7 @@ from gcs.frames import GeoPoint
 from gcs.link import EventKind, LinkConfig
 from gcs.link.codec import SigningConfig
 from gcs.loop.api import Gcs, GcsConfig
-from gcs.loop.metrics import MetricsRecorder, make_recorder
+from gcs.loop.metrics import MetricsRecorder, StepDetail, make_recorder
 from gcs.loop.lockstep import LockstepClock
 from gcs.loop.link_options import LinkOptions
 from gcs.loop.runner import LoopConfig, LoopSnapshot
@@ -205,9 +205,15 @@ async def _fly(gcs: Gcs, scenario: Any, recorder: Any, bring_up: dict[str, str],
         u_mean = snap.u_ned[active].mean(axis=0) if active.any() else np.zeros(3)
         pair = gcs.loop.last_pair
         engaged = (bool(pair and pair.left.active_weight > 0), bool(pair and pair.right.active_weight > 0))
+        detail = None
+        if out is not None:
+            detail = StepDetail(_pad(out.desired_ned, n), _pad(out.alpha_u_ned, n),
+                                None if out.bound is None else _pad_b(out.bound, n),
+                                None if out.zone_counts is None else _pad(out.zone_counts, n),
+                                None if out.turn_cos is None else _pad(out.turn_cos[:, None], n)[:, 0])
         recorder.record(snap.t_s - t_start[0], _pad(pos, n), _pad(heading, n), _pad_b(active, n), u_mean,
                         gcs.tuning.alpha, engaged, attitude_rpy_rad=_pad(np.nan_to_num(fleet.attitude_rpy_rad), n),
-                        autonomy_share=snap.autonomy_share)
+                        autonomy_share=snap.autonomy_share, detail=detail)
         if progress is not None and snap.tick % 16 == 0:
             progress(snap.t_s - t_start[0])
 

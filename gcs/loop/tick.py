@@ -21,14 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs import swarm
-from gcs.influence import influence_field
+from gcs.influence import influence_terms
 from gcs.loop._tick_kernel import HAND_COLS, tick_kernel
 from gcs.safety import SafetyConfig, SafetyResult, apply_safety
 from gcs.safety.filters import tick_constants as safety_constants
 from gcs.swarm._kernels import as_bool, as_f64
-from gcs.swarm.model import ALLPAIRS_MAX_N
-from gcs.swarm.obstacles import AVOID_GAIN, environment_tables, turn_range_m
-from gcs.types import ControllerPair, CouzinParams, Environment, InfluenceSign, SwarmState, Tuning
+from gcs.swarm.model import ALLPAIRS_MAX_N, TURN_EPS_RAD
+from gcs.swarm.obstacles import AVOID_GAIN, environment_tables, turn_radius_m, turn_range_m
+from gcs.types import ControllerPair, CouzinParams, DampingOn, Environment, InfluenceSign, SwarmState, Tuning
 
 __all__ = ["TickInput", "TickMetrics", "TickOutput", "compute_tick", "compute_tick_fused", "initial_heading"]
 
@@ -65,6 +65,10 @@ class TickOutput:
     vel_sp_ned: np.ndarray  # (N,3) after safety (zeros for non-members)
     yaw_sp_rad: np.ndarray  # (N,)
     safety: SafetyResult
+    bound: np.ndarray | None = None  # (N,) bool: a bound of the influence law binds (gcs.influence)
+    zone_counts: np.ndarray | None = None  # (N,3) int: n_r, n_o, n_a seen by each member
+    wall_repelled: np.ndarray | None = None  # (N,) bool: a solid is the member's repulsion neighbour
+    turn_cos: np.ndarray | None = None  # (N,) turn agreement with the operator-free turn (NaN: none)
 
 
 def initial_heading(vel_ned: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
@@ -89,19 +93,29 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
     bad = ~np.isfinite(heading).all(axis=1) | (np.linalg.norm(heading, axis=1) < 1e-9)
     heading[bad] = [1.0, 0.0, 0.0]
     if inp.pair is not None and n:
-        u = np.asarray(influence_field(pos, vel, inp.pair, inp.tuning), dtype=float)
-        u = np.where(members[:, None], u, 0.0)
+        field = influence_terms(pos, vel, inp.pair, inp.tuning, members)
+        u = np.where(members[:, None], field.u_ned, 0.0)
+        bound = field.bound & members
     else:
         u = np.zeros((n, 3))
+        bound = np.zeros(n, dtype=bool)
+    counts = np.zeros((n, 3), dtype=np.int64)
+    repelled = np.zeros(n, dtype=bool)
+    turn_cos = np.full(n, np.nan)
     if n and members.any():
         state = SwarmState(pos, heading, members, inp.t_s)
+        influencing = inp.pair is not None and inp.tuning.alpha != 0.0
         result = swarm.step(state, inp.params, inp.environment, rng,
-                            u_ned=u if inp.pair is not None else None, alpha=inp.tuning.alpha)
+                            u_ned=u if inp.pair is not None else None, alpha=inp.tuning.alpha,
+                            gate_repulsion=inp.tuning.gate_repulsion, counterfactual=influencing)
         new_heading = np.array(result.state.heading_ned)
         desired = np.array(result.desired_ned)
         steered = np.array(result.steered_ned)
         alpha_u = np.array(result.alpha_u_ned)
         autonomy = swarm.autonomy_share(desired, alpha_u, members)
+        counts, repelled = np.array(result.zone_counts), np.array(result.wall_repelled)
+        if result.turn_cos is not None:
+            turn_cos = np.array(result.turn_cos)
     else:
         new_heading, desired, steered = heading, np.zeros((n, 3)), np.zeros((n, 3))
         alpha_u, autonomy = np.zeros((n, 3)), float("nan")
@@ -115,7 +129,8 @@ def compute_tick(inp: TickInput, rng: np.random.Generator) -> TickOutput:
     step = (want - yaw_prev + np.pi) % (2 * np.pi) - np.pi  # shortest way round
     max_step = inp.yaw_rate_max_rad_s * inp.dt_s
     yaw = (yaw_prev + np.clip(step, -max_step, max_step) + np.pi) % (2 * np.pi) - np.pi
-    return TickOutput(new_heading, u, desired, alpha_u, autonomy, steered, vel_cmd, vel_sp, yaw, safe)
+    return TickOutput(new_heading, u, desired, alpha_u, autonomy, steered, vel_cmd, vel_sp, yaw, safe, bound, counts,
+                      repelled, turn_cos)
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,13 +157,17 @@ def _constants(inp: TickInput) -> tuple:
     if hit is not None and all(a is b for a, b in zip(hit[0], owners, strict=True)):  # type: ignore[arg-type]
         return hit[1]
     t, p, env, cfg = owners
-    planes, _, boxes = environment_tables(env)
+    planes, _, boxes = environment_tables(env)  # boxes: the solids (line of sight, wall repulsion)
     couzin = (p.r_r ** 2, p.r_o ** 2, p.r_a ** 2, math.cos(math.radians(p.fov_deg) / 2.0), p.fov_deg >= 360.0,
               bool(p.include_self_in_orientation), bool(p.normalise_desired))
     influence = (np.ascontiguousarray(t.B, dtype=np.float64), np.ascontiguousarray(t.K, dtype=np.float64),
                  -1.0 if t.sign is InfluenceSign.RESTORING else 1.0, float(t.alpha),
-                 math.nan if t.u_max is None else float(t.u_max))
+                 math.nan if t.u_max is None else float(t.u_max),
+                 math.nan if t.stroke_m is None else float(t.stroke_m),
+                 math.nan if t.stroke_speed_m_s is None else float(t.stroke_speed_m_s),
+                 t.damping_on is DampingOn.CENTROID, bool(t.gate_repulsion))
     motion = (planes, boxes, float(env.avoid_range_m), float(turn_range_m(p.speed_m_s, p.turn_rate_deg_s)),
+              float(turn_radius_m(p.speed_m_s, p.turn_rate_deg_s)), float(env.wall_margin_m),
               AVOID_GAIN, float(p.max_turn_rad))
     value = (influence, couzin, motion, float(p.noise_sd_rad), p.noise_order == "before_turn", float(p.speed_m_s),
              safety_constants(env, cfg))
@@ -194,15 +213,19 @@ def compute_tick_fused(inp: TickInput, rng: np.random.Generator, loop_members: n
     loss = inp.loss
     heading, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp = (np.empty((n, 3)) for _ in range(8))
     yaw = np.empty(n)
-    fence, sep, spd, outside = (np.empty(n, dtype=np.bool_) for _ in range(4))
+    turn_cos = np.empty(n)
+    counts = np.empty((n, 3), dtype=np.int64)
+    fence, sep, spd, outside, bound, repelled = (np.empty(n, dtype=np.bool_) for _ in range(6))
     metrics = np.empty(6)
     tick_kernel(pos, as_f64(inp.vel_ned), present, members, as_f64(inp.heading_ned), as_f64(inp.yaw_rad),
                 has_pair, hands, *influence, *couzin, use_celllist, *motion, noise, noise_sd, noise_first, speed,
-                _EMPTY_1 if age is None else as_f64(age), age is not None,
+                TURN_EPS_RAD, _EMPTY_1 if age is None else as_f64(age), age is not None,
                 _EMPTY_1 if loss is None else as_f64(loss), loss is not None,
                 *safety, float(inp.yaw_rate_max_rad_s * inp.dt_s),
-                heading, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp, yaw, fence, sep, spd, outside, metrics)
+                heading, u, desired, alpha_u, steered, vel_cmd, safe_vel, vel_sp, yaw, fence, sep, spd, outside,
+                bound, counts, repelled, turn_cos, metrics)
     safe_vel.setflags(write=False)  # as apply_safety returns it
     safe = SafetyResult(safe_vel, fence, sep, spd, outside, float(metrics[1]))
-    out = TickOutput(heading, u, desired, alpha_u, float(metrics[0]), steered, vel_cmd, vel_sp, yaw, safe)
+    out = TickOutput(heading, u, desired, alpha_u, float(metrics[0]), steered, vel_cmd, vel_sp, yaw, safe, bound,
+                     counts, repelled, turn_cos)
     return out, TickMetrics(float(metrics[2]), float(metrics[3]), float(metrics[4]))

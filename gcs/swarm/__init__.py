@@ -19,7 +19,7 @@ from gcs.swarm.metrics import (
     polarisation,
 )
 from gcs.swarm.model import ALLPAIRS_MAX_N, StepResult, couzin_directions, step, turn_toward
-from gcs.swarm.obstacles import avoid_obstacles, safety_events
+from gcs.swarm.obstacles import avoid_obstacles, safety_events, solid_contacts
 
 __all__ = [
     "ALLPAIRS_MAX_N",
@@ -37,6 +37,7 @@ __all__ = [
     "order_parameters",
     "polarisation",
     "safety_events",
+    "solid_contacts",
     "step",
     "turn_toward",
 ]

@@ -1,10 +1,12 @@
-"""Numba kernels for obstacle avoidance and safety counting (see ``obstacles.py``).
+"""Numba kernels for the limit planes' avoidance and safety counting (see ``obstacles.py``).
 
 Obstacles arrive as two flat tables:
 - ``planes`` (K, 6): a point q (3) and the unit normal n (3) pointing into the allowed side;
-  allowed is (p - q) . n > 0 (ground clearance line, ceiling, the six geofence faces).
+  allowed is (p - q) . n > 0 (ground clearance line, ceiling, the six geofence faces); these
+  are avoided here, by rays;
 - ``boxes`` (W, 4): solid columns n_min <= north <= n_max, e_min <= east <= e_max, every
-  height (e_min / e_max may be -inf / +inf); a wall with a gap is two such columns.
+  height (e_min / e_max may be -inf / +inf); a wall with a gap is two such columns. Solids are
+  the model's neighbours (``_kernels/walls.py``); here they are only counted (``inside_count``).
 """
 
 from __future__ import annotations
@@ -16,53 +18,6 @@ from numba import njit
 from gcs.swarm._kernels import _TINY, _norm3
 
 _INF = math.inf
-
-
-@njit(cache=True)
-def _ray_box(px, py, hx, hy, nmin, nmax, emin, emax):
-    """Path length along the unit 3-D heading (hx, hy, hz) until the column is entered.
-
-    Returns (t, normal_n, normal_e): t = inf if never, 0 if already inside (the normal is then
-    that of the nearest face, pointing out); else the outward normal of the face entered.
-    """
-    inside = nmin <= px <= nmax and emin <= py <= emax
-    if inside:
-        best = px - nmin
-        nn, ne = -1.0, 0.0
-        if nmax - px < best:
-            best = nmax - px
-            nn, ne = 1.0, 0.0
-        if py - emin < best:
-            best = py - emin
-            nn, ne = 0.0, -1.0
-        if emax - py < best:
-            nn, ne = 0.0, 1.0
-        return 0.0, nn, ne
-    # slab along north
-    if abs(hx) < _TINY:
-        if px < nmin or px > nmax:
-            return _INF, 0.0, 0.0
-        t0n, t1n = -_INF, _INF
-    else:
-        a = (nmin - px) / hx
-        b = (nmax - px) / hx
-        t0n, t1n = (a, b) if a < b else (b, a)
-    # slab along east (bounds may be infinite)
-    if abs(hy) < _TINY:
-        if py < emin or py > emax:
-            return _INF, 0.0, 0.0
-        t0e, t1e = -_INF, _INF
-    else:
-        a = (emin - py) / hy
-        b = (emax - py) / hy
-        t0e, t1e = (a, b) if a < b else (b, a)
-    t_in = max(t0n, t0e)
-    t_out = min(t1n, t1e)
-    if t_in > t_out or t_out < 0.0 or t_in < 0.0:
-        return _INF, 0.0, 0.0
-    if t0n >= t0e:
-        return t_in, (-1.0 if hx > 0 else 1.0), 0.0
-    return t_in, 0.0, (-1.0 if hy > 0 else 1.0)
 
 
 @njit(cache=True)
@@ -86,8 +41,8 @@ def _reach(c, range_m, turn_m):
 
 
 @njit(cache=True)
-def avoid(pos, head, desired, active, planes, boxes, range_m, turn_m, gain, out):
-    """Unit directions: desired, overridden near obstacles (see obstacles.avoid_obstacles)."""
+def avoid(pos, head, desired, active, planes, range_m, turn_m, gain, out):
+    """Unit directions: desired, overridden near the limit planes (see obstacles.avoid_obstacles)."""
     for i in range(pos.shape[0]):
         hx, hy, hz = head[i, 0], head[i, 1], head[i, 2]
         hn = _norm3(hx, hy, hz)
@@ -136,32 +91,6 @@ def avoid(pos, head, desired, active, planes, boxes, range_m, turn_m, gain, out)
                 sum_x += nx
                 sum_y += ny
                 sum_z += nz
-        for k in range(boxes.shape[0]):
-            t_h, nx, ny = _ray_box(px, py, hx, hy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
-            t_d, mx, my = _ray_box(px, py, dx, dy, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
-            reach = _reach(-(hx * nx + hy * ny), range_m, turn_m)
-            hit_h = t_h < reach
-            hit_d = t_d < range_m
-            if hit_h or hit_d:
-                threats += 1
-                if hit_h:
-                    dot = dx * nx + dy * ny
-                    if dot < 0.0:  # no component into the solid part
-                        dx -= dot * nx
-                        dy -= dot * ny
-                    w = 1.0 - t_h / reach
-                    push_x += w * nx
-                    push_y += w * ny
-                    sum_x += nx
-                    sum_y += ny
-                if hit_d:
-                    dot = dx * mx + dy * my
-                    if dot < 0.0:
-                        dx -= dot * mx
-                        dy -= dot * my
-                    if not hit_h:
-                        sum_x += mx
-                        sum_y += my
         if threats > 0:
             dx += gain * push_x
             dy += gain * push_y

@@ -78,11 +78,12 @@ class NeighbourStats:
     nn_m: np.ndarray  # (n_active,) distance to the nearest agent within the link radius; inf if none
     local_order: np.ndarray  # (n_active,) |v_i + sum_j v_j| / (1 + n_i) within the local radius; NaN if n_i = 0
     n_groups: int  # connected components, agents linked when closer than the link radius
+    largest_group: int = 0  # agents in the largest of them
 
 
 def _pairs(pos_ned: np.ndarray, heading_ned: np.ndarray | None, active: np.ndarray | None, *, scan_m: float,
            link_m: float = 0.0, local_m: float = 0.0, nn: bool = False, local: bool = False,
-           groups: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]:
+           groups: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, int]:
     p = _kernels.as_f64(pos_ned)
     idx = np.flatnonzero(_active(len(p), active))
     m = len(idx)
@@ -95,9 +96,9 @@ def _pairs(pos_ned: np.ndarray, heading_ned: np.ndarray | None, active: np.ndarr
         _kernels.unit_rows(h, np.tile([1.0, 0.0, 0.0], (len(h), 1)), unit_h)
     else:
         unit_h = np.zeros((0, 3))
-    _, n_groups = _kernels.neighbour_pairs(p, unit_h, idx, float(scan_m), float(link_m), float(local_m),
-                                           0.0, nn, local, groups, nn2, acc, cnt)
-    return nn2, acc, cnt, int(n_groups), idx
+    _, n_groups, largest = _kernels.neighbour_pairs(p, unit_h, idx, float(scan_m), float(link_m), float(local_m),
+                                                    0.0, nn, local, groups, nn2, acc, cnt)
+    return nn2, acc, cnt, int(n_groups), idx, int(largest)
 
 
 def _local(acc: np.ndarray, cnt: np.ndarray, heading_ned: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -131,7 +132,7 @@ def local_order(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.ndarray
     n_active = int(_active(len(pos_ned), active).sum())
     if radius_m <= 0:
         return np.full(n_active, np.nan)
-    _, acc, cnt, _, idx = _pairs(pos_ned, heading_ned, active, scan_m=radius_m, local_m=radius_m, local=True)
+    _, acc, cnt, _, idx, _ = _pairs(pos_ned, heading_ned, active, scan_m=radius_m, local_m=radius_m, local=True)
     return _local(acc, cnt, heading_ned, idx)
 
 
@@ -141,9 +142,9 @@ def neighbour_stats(pos_ned: np.ndarray, heading_ned: np.ndarray, active: np.nda
     the groups under ``link_radius_m``, in one cell-list pass (O(N) for a bounded density,
     what the scenario recorder uses every measured tick)."""
     scan = max(float(link_radius_m), float(local_radius_m))
-    nn2, acc, cnt, groups, idx = _pairs(pos_ned, heading_ned, active, scan_m=scan, link_m=link_radius_m,
-                                            local_m=local_radius_m, nn=True, local=True, groups=True)
-    return NeighbourStats(np.sqrt(nn2), _local(acc, cnt, heading_ned, idx), groups)
+    nn2, acc, cnt, groups, idx, largest = _pairs(pos_ned, heading_ned, active, scan_m=scan, link_m=link_radius_m,
+                                                 local_m=local_radius_m, nn=True, local=True, groups=True)
+    return NeighbourStats(np.sqrt(nn2), _local(acc, cnt, heading_ned, idx), groups, largest)
 
 
 def autonomy_share(desired_ned: np.ndarray, alpha_u_ned: np.ndarray | None, active: np.ndarray | None) -> float:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.swarm import _kernels
-from gcs.swarm.obstacles import avoid_obstacles, turn_range_m
+from gcs.swarm._kernels import walls as _walls
+from gcs.swarm.obstacles import avoid_obstacles, environment_tables, turn_radius_m, turn_range_m
 from gcs.types import NOISE_ORDERS, CouzinParams, Environment, SwarmState
 
 __all__ = ["ALLPAIRS_MAX_N", "StepResult", "couzin_directions", "step", "turn_toward"]
@@ -23,6 +24,8 @@ ALLPAIRS_MAX_N = 200
 
 _METHODS = ("auto", "allpairs", "celllist")
 _NO_NOISE = np.zeros((0, 3))
+_NO_SOLIDS = np.zeros((0, 4))
+_NO_COUNTS = np.zeros((0, 3), dtype=np.int64)
 
 
 _f64 = _kernels.as_f64
@@ -35,6 +38,7 @@ def couzin_directions(
     active: np.ndarray | None,
     params: CouzinParams,
     method: str = "auto",
+    env: Environment | None = None,
 ) -> np.ndarray:
     """(N,3) desired directions d_i(t+tau), the seed's eq. (4) over eqs. (1)-(3).
 
@@ -45,21 +49,32 @@ def couzin_directions(
     Repulsion (distance < r_r) overrides everything; otherwise orientation alone, attraction
     alone, or 0.5*(d_o/|d_o| + d_a/|d_a|); the previous heading when nothing is seen (or the
     terms cancel exactly). Neighbours in the blind cone behind the agent (outside
-    ``fov_deg``) are not seen, in any zone. Inactive agents are neither seen nor updated:
-    their row is their own (unit) heading. ``method`` only changes the neighbour search.
+    ``fov_deg``) are not seen, in any zone, nor are neighbours behind a solid of ``env``
+    (line of sight through the walls' columns). Inactive agents are neither seen nor updated:
+    their row is their own (unit) heading. ``method`` only changes the neighbour search. The
+    walls' own repulsion is ``step``'s (``wall_repulsion``), not this function's.
     """
-    return _directions(pos_ned, heading_ned, active, params, method, 0.0)[0]
+    return _directions(pos_ned, heading_ned, active, params, method, 0.0, _solids(env))[0]
+
+
+def _solids(env: Environment | None) -> np.ndarray:
+    return _NO_SOLIDS if env is None or not env.walls else environment_tables(env)[2]
 
 
 def _directions(pos_ned, heading_ned, active, params: CouzinParams, method: str,
-                close_m: float) -> tuple[np.ndarray, int]:
+                close_m: float, solids: np.ndarray, counts: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """``couzin_directions`` and the number of active pairs closer than close_m (<= r_a),
-    which the neighbour scan counts on the way."""
+    which the neighbour scan counts on the way; ``counts`` (N,3) int64, when given, receives
+    each agent's n_r, n_o, n_a."""
     pos = _f64(pos_ned)
     head = _f64(heading_ned)
     n = pos.shape[0]
     act = _mask(active, n)
     out = np.empty((n, 3))
+    if counts is None:
+        counts = _NO_COUNTS
+    elif n:
+        counts[:] = 0
     if n == 0:
         return out, 0
     if method == "auto":
@@ -67,7 +82,8 @@ def _directions(pos_ned, heading_ned, active, params: CouzinParams, method: str,
     see_all = params.fov_deg >= 360.0
     cos_half = math.cos(math.radians(params.fov_deg) / 2.0)
     args = (pos, head, act, params.r_r**2, params.r_o**2, params.r_a**2, cos_half, see_all,
-            bool(params.include_self_in_orientation), bool(params.normalise_desired), float(close_m) * float(close_m), out)
+            bool(params.include_self_in_orientation), bool(params.normalise_desired), float(close_m) * float(close_m),
+            solids, out, counts)
     if method == "allpairs":
         close = _kernels.couzin_allpairs(*args)
     elif method == "celllist":
@@ -120,20 +136,53 @@ class StepResult:
     """One step: the new state, d_i (before influence), the influence added, the direction steered to.
 
     ``desired_ned`` is d_i on the scale the model adds the influence to (unit, or the
-    unnormalised sums of eqs. 1-4 with ``CouzinParams.normalise_desired`` False), and
-    ``alpha_u_ned`` is the alpha*u_i that was added to it (zeros when none was), so that
-    ``autonomy_share(desired_ned, alpha_u_ned, active)`` measures how much of d_i' is the
-    agent's own.
+    unnormalised sums of eqs. 1-4 with ``CouzinParams.normalise_desired`` False), the walls'
+    top-priority repulsion included, and ``alpha_u_ned`` is the alpha*u_i that was added to it
+    (zeros when none was; after the repulsion gate and with its part into a nearby face shed),
+    so that ``autonomy_share(desired_ned, alpha_u_ned, active)`` measures how much of d_i' is
+    the agent's own.
     """
 
     state: SwarmState
-    desired_ned: np.ndarray  # (N,3) d_i from the social rules alone
+    desired_ned: np.ndarray  # (N,3) d_i from the social rules and the walls alone
     steered_ned: np.ndarray  # (N,3) unit, after influence and obstacle avoidance
     alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as added to d_i (zeros without influence)
     # pairs of active agents closer than env.min_separation_m in the state stepped *from*, as
     # ``safety_events`` counts them, found by the neighbour scan; None when the separation is
     # beyond r_a (the scan does not reach it)
     close_pairs_before: int | None = None
+    zone_counts: np.ndarray | None = None  # (N,3) int: the n_r, n_o, n_a each agent saw (line of sight kept)
+    wall_repelled: np.ndarray | None = None  # (N,) bool: a solid was a repulsion neighbour (d_i is its repulsion)
+    # (N,) cosine between the heading change made and the one the same agent would have made
+    # from the same state and noise draw without the influence; NaN where either change is
+    # below TURN_EPS_RAD or no influence was added (``step(..., counterfactual=True)`` only)
+    turn_cos: np.ndarray | None = None
+
+
+# a heading change below this (rad) has no direction worth comparing (turn_agreement)
+TURN_EPS_RAD = 1e-6
+
+
+def _turn_with(head, steered, act, params: CouzinParams, noise: np.ndarray) -> np.ndarray:
+    out = np.empty_like(head)
+    _kernels.turn(head, steered, act, float(params.max_turn_rad), noise, float(params.noise_sd_rad),
+                  params.noise_order == "before_turn", out)
+    return out
+
+
+def turn_cosines(heading_ned: np.ndarray, turned_ned: np.ndarray, turned_alone_ned: np.ndarray,
+                 active: np.ndarray) -> np.ndarray:
+    """(N,) cos between (turned - heading) and (turned_alone - heading) per active agent; NaN
+    where either change is shorter than TURN_EPS_RAD or the agent is inactive."""
+    h = heading_ned / np.linalg.norm(heading_ned, axis=1, keepdims=True)
+    a = turned_ned - h
+    b = turned_alone_ned - h
+    na = np.linalg.norm(a, axis=1)
+    nb = np.linalg.norm(b, axis=1)
+    ok = np.asarray(active, dtype=bool) & (na >= TURN_EPS_RAD) & (nb >= TURN_EPS_RAD)
+    out = np.full(len(h), np.nan)
+    out[ok] = np.einsum("ij,ij->i", a[ok], b[ok]) / (na[ok] * nb[ok])
+    return np.clip(out, -1.0, 1.0)
 
 
 def step(
@@ -143,41 +192,73 @@ def step(
     rng: np.random.Generator,
     u_ned: np.ndarray | None = None,
     alpha: float = 0.0,
+    *,
+    gate_repulsion: bool = False,
+    counterfactual: bool = False,
 ) -> StepResult:
     """Advance the swarm by one synchronous step of tau_s seconds.
 
-    d = couzin_directions; d' = d + alpha*u (seed eq. 5); d'' = avoid_obstacles(d'), told
-    the turning room the agents need (``turn_range_m``) so that they react in time;
-    heading' = turn_toward(heading, d''); pos' = pos + speed*tau*heading'; t += tau.
-    Inactive agents keep position and heading. With alpha == 0 or u None, d' is d itself, so
-    the result is bit-identical to a run without influence. The neighbour scan also counts the
-    pairs closer than ``env.min_separation_m`` in ``state`` (``close_pairs_before``), which a
-    recorder can take instead of counting them again.
+    d = couzin_directions (line of sight through the walls); the walls' top-priority
+    repulsion replaces d_i for an agent within a solid's clearance (``wall_repulsion``);
+    alpha*u, zeroed for agents with a repulsion neighbour when ``gate_repulsion`` (Couzin's
+    repulsion priority kept under influence), with its component into a face within
+    R + margin of the agent removed; d' = d + alpha*u (seed eq. 5); d'' = avoid_obstacles(d')
+    for the ground, ceiling and fence planes, told the turning room the agents need
+    (``turn_range_m``); heading' = turn_toward(heading, d''); pos' = pos + speed*tau*heading';
+    t += tau. Inactive agents keep position and heading. With alpha == 0 or u None, d' is d
+    itself, so the result is bit-identical to a run without influence. The neighbour scan also
+    counts the pairs closer than ``env.min_separation_m`` in ``state`` (``close_pairs_before``),
+    which a recorder can take instead of counting them again. ``counterfactual``: also turn
+    every agent toward d'' computed without the influence, with the same noise draw, and
+    report the agreement of the two heading changes (``StepResult.turn_cos``).
     """
     # one writable copy of each (the state's arrays are read-only; the kernels take one kind)
     pos = _f64(state.pos_ned)
     head = _f64(state.heading_ned)
-    act = _mask(state.active, pos.shape[0])
+    n = pos.shape[0]
+    act = _mask(state.active, n)
     sep_m = float(env.min_separation_m)
     counted = 0.0 <= sep_m <= params.r_a  # the neighbour scan reaches every such pair
-    desired, close_pairs = _directions(pos, head, act, params, "auto", sep_m if counted else 0.0)
-    if u_ned is not None and alpha != 0.0:
+    solids = _solids(env)
+    counts = np.zeros((n, 3), dtype=np.int64)
+    desired, close_pairs = _directions(pos, head, act, params, "auto", sep_m if counted else 0.0, solids, counts)
+    radius_m = turn_radius_m(params.speed_m_s, params.turn_rate_deg_s)
+    margin_m = float(env.wall_margin_m)
+    repelled = np.zeros(n, dtype=np.bool_)
+    if solids.shape[0]:
+        _walls.wall_repulsion(pos, head, act, solids, radius_m, margin_m, bool(params.normalise_desired), desired,
+                              repelled)
+    influencing = u_ned is not None and alpha != 0.0
+    if influencing:
         u = np.asarray(u_ned, dtype=np.float64)
         if u.shape != pos.shape:
             raise ValueError(f"step: u_ned must have shape {pos.shape}, got {u.shape}")
         alpha_u = alpha * u
+        if gate_repulsion:
+            alpha_u[counts[:, 0] > 0] = 0.0
+        if solids.shape[0]:
+            _walls.shed_into_faces(pos, act, solids, radius_m + margin_m, alpha_u)
         influenced = desired + alpha_u
     else:
         alpha_u = np.zeros_like(desired)
         influenced = desired
     turn_m = turn_range_m(params.speed_m_s, params.turn_rate_deg_s)
     steered = avoid_obstacles(pos, head, influenced, env, act, turn_m=turn_m)
-    turned = turn_toward(head, steered, params.max_turn_rad, params.noise_sd_rad, rng, act, params.noise_order)
+    noise = rng.standard_normal((n, 3)) if params.noise_sd_rad > 0.0 else _NO_NOISE  # as turn_toward draws it
+    turned = _turn_with(head, steered, act, params, noise)
+    turn_cos = None
+    if counterfactual:
+        if influencing:
+            alone = _turn_with(head, avoid_obstacles(pos, head, desired, env, act, turn_m=turn_m), act, params, noise)
+            turn_cos = turn_cosines(head, turned, alone, act)
+        else:
+            turn_cos = np.full(n, np.nan)
     # pos + speed*tau*heading' and SwarmState's normalisation of heading', bit for bit, in one pass
     new_pos = np.empty_like(pos)
     new_head = np.empty_like(pos)
     _kernels.move(pos, turned, act, params.speed_m_s * params.tau_s, new_head, new_pos)
-    for a in (desired, steered, alpha_u, new_pos, new_head):
+    for a in (desired, steered, alpha_u, new_pos, new_head, counts, repelled):
         a.setflags(write=False)
     new_state = SwarmState.unchecked(new_pos, new_head, state.active, state.t_s + params.tau_s)
-    return StepResult(new_state, desired, steered, alpha_u, close_pairs if counted else None)
+    return StepResult(new_state, desired, steered, alpha_u, close_pairs if counted else None, counts, repelled,
+                      turn_cos)

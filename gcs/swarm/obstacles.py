@@ -21,17 +21,18 @@ import math
 import numpy as np
 
 from gcs.swarm import _kernels, _obstacle_kernels
+from gcs.swarm._kernels import walls as _walls
 from gcs.swarm.metrics import close_pair_count
 from gcs.types import Environment
 
-__all__ = ["AVOID_GAIN", "TURN_MARGIN", "avoid_obstacles", "environment_tables", "safety_events", "turn_range_m"]
+__all__ = ["AVOID_GAIN", "TURN_MARGIN", "avoid_obstacles", "environment_tables", "safety_events", "solid_contacts",
+           "turn_radius_m", "turn_range_m"]
 
 AVOID_GAIN = 2.0
 # An agent at speed s turning at omega needs a clearance of s/omega * (1 - sin beta) from a
-# surface it approaches at beta from the normal to stop closing on it (s/omega head-on: 4.3 m
-# at 3 m/s and 40 deg/s). It does not turn in the ideal plane (it blends toward the input's
-# tangential part, and noise disturbs it), so the margin is measured, not derived: 3 gave no
-# wall contact in the 16-agent trials of docs/swarm.md while narrow gaps are still traversed.
+# plane it approaches at beta from the normal to stop closing on it (s/omega head-on: 4.3 m
+# at 3 m/s and 40 deg/s). The limit planes are reacted to TURN_MARGIN times that early: the
+# ray rule blends toward the input's tangential part and noise disturbs the turn (docs/swarm.md).
 TURN_MARGIN = 3.0
 _INF = float("inf")
 
@@ -76,10 +77,16 @@ def environment_tables(env: Environment) -> tuple[np.ndarray, np.ndarray, np.nda
     return tables  # writable on purpose (one numba specialisation); treat as read-only  # type: ignore[return-value]
 
 
+def turn_radius_m(speed_m_s: float, turn_rate_deg_s: float) -> float:
+    """R = s / omega, the radius of the tightest turn an agent can fly (4.3 m at 3 m/s and
+    40 deg/s): the clearance it needs to stop closing on a surface it flies straight at
+    (R (1 - sin beta) at beta from the normal)."""
+    return speed_m_s / math.radians(turn_rate_deg_s)
+
+
 def turn_range_m(speed_m_s: float, turn_rate_deg_s: float) -> float:
-    """TURN_MARGIN times the turning radius: the clearance an agent flying straight at a
-    surface needs to turn away from it (less, by 1 - sin beta, for oblique approaches)."""
-    return TURN_MARGIN * speed_m_s / math.radians(turn_rate_deg_s)
+    """TURN_MARGIN times the turning radius: how early a limit plane ahead is reacted to."""
+    return TURN_MARGIN * turn_radius_m(speed_m_s, turn_rate_deg_s)
 
 
 def avoid_obstacles(
@@ -90,10 +97,11 @@ def avoid_obstacles(
     active: np.ndarray | None = None,
     turn_m: float = 0.0,
 ) -> np.ndarray:
-    """(N,3) unit directions: ``desired_ned`` (normalised), overridden near obstacles.
+    """(N,3) unit directions: ``desired_ned`` (normalised), overridden near the limit planes
+    (ground clearance line, ceiling, geofence faces; solids are ``step``'s neighbours).
 
     ``desired_ned`` may be any length (it is d + alpha*u); a zero row means "keep heading".
-    Inactive rows return the heading. A surface ahead threatens within ``env.avoid_range_m``
+    Inactive rows return the heading. A plane ahead threatens within ``env.avoid_range_m``
     along the ray, or earlier when the agent, turning with radius ``turn_m`` (0: ignore),
     would otherwise run out of room: the clearance it needs approaching at beta from the
     normal is turn_m * (1 - sin beta). ``step`` passes ``turn_range_m(speed, turn rate)``.
@@ -103,11 +111,20 @@ def avoid_obstacles(
     desired = _kernels.as_f64(desired_ned)
     n = pos.shape[0]
     act = _kernels.as_bool(active, n)
-    planes, _, boxes = environment_tables(env)
+    planes = environment_tables(env)[0]
     out = np.empty((n, 3))
-    _obstacle_kernels.avoid(pos, head, desired, act, planes, boxes, float(env.avoid_range_m), float(turn_m),
-                            AVOID_GAIN, out)
+    _obstacle_kernels.avoid(pos, head, desired, act, planes, float(env.avoid_range_m), float(turn_m), AVOID_GAIN, out)
     return out
+
+
+def solid_contacts(pos_ned: np.ndarray, active: np.ndarray | None, env: Environment) -> int:
+    """How many active agents are inside a solid (a wall's column, faces included) now: summed
+    over a run's ticks, the ``wall_contact_agent_steps`` of metrics.json."""
+    pos = _kernels.as_f64(pos_ned)
+    solids = environment_tables(env)[2]
+    if solids.shape[0] == 0:
+        return 0
+    return int(_walls.inside_solids(pos, _kernels.as_bool(active, pos.shape[0]), solids))
 
 
 def safety_events(pos_ned: np.ndarray, active: np.ndarray | None, env: Environment,

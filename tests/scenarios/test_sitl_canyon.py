@@ -23,7 +23,7 @@ def test_guided_canyon_over_mavlink(tmp_path: Path, port_offset: int) -> None:
     out = tmp_path / "canyon-sitl"
     execute(ROOT / "scenarios" / "canyon.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 45.0}, speed_factor=5.0, quiet=True,
-            sitl_options=SitlOptions(port_offset=port_offset))
+            sitl_options=SitlOptions(port_offset=port_offset), twin=False)
     m = json.loads((out / "metrics.json").read_text())
     assert m["backend"] == "sitl" and m["n_agents"] == 16
     assert m["vehicles_lost"] == 0 and m["landed_all"] and m["disarmed_all"], m
@@ -46,7 +46,7 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offse
     execute(ROOT / "scenarios" / "pulse.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 30.0, "operator.times_s": [10.0],
                        "operator.amplitudes_m": [8.0], "operator.widths_s": [8.0]},
-            speed_factor=5.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False)
+            speed_factor=5.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False, twin=False)
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     on = np.abs(ts["u_e"]) > 1e-6
     assert on.any()

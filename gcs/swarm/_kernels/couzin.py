@@ -14,6 +14,7 @@ from numba import njit
 
 from gcs.swarm._kernels.arrays import _TINY, _norm3, unit_rows
 from gcs.swarm._kernels.cells import _bucket_ranges, _grid_ranges, build_cells, dense_cells, dense_cells_xyz
+from gcs.swarm._kernels.walls import closest_away, segment_blocked
 
 #
 # The zone sums are accumulated in 64-bit fixed point (2**-40 per unit): integer addition is
@@ -220,13 +221,104 @@ def _quantise(sp):
 
 
 @njit(cache=True)
-def _finish_all(order, acc, unit_h, include_self, normalise, out):
+def _finish_all(order, acc, unit_h, include_self, normalise, out, counts):
+    """Eq. (4) for every scanned agent; ``counts`` (N, 3) receives each one's n_r, n_o, n_a
+    (the neighbours it sees in each zone) when it has rows (an empty array: not wanted)."""
+    want = counts.shape[0] > 0
     for t in range(order.shape[0]):
+        if want:
+            i = order[t]
+            counts[i, 0] = acc[t, 0]
+            counts[i, 1] = acc[t, 1]
+            counts[i, 2] = acc[t, 2]
         _finish(order[t], acc[t], unit_h, include_self, normalise, out)
 
 
+@njit(cache=True, error_model="numpy")
+def _unsee(sp, qh, acc, t, s, rr2, ro2, ra2, cos_half, see_all):
+    """Take the pair (t, s) back out of the zone sums: exactly what ``_scan`` added for it
+    (the same operations on the same numbers, negated; fixed point makes it exact)."""
+    dx = sp[s, 0] - sp[t, 0]
+    dy = sp[s, 1] - sp[t, 1]
+    dz = sp[s, 2] - sp[t, 2]
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= ra2 or d2 == 0.0:
+        return
+    inv = 1.0 / math.sqrt(d2)
+    ux = dx * inv
+    uy = dy * inv
+    uz = dz * inv
+    qx = int(ux * _FIX)
+    qy = int(uy * _FIX)
+    qz = int(uz * _FIX)
+    ts = np.int64(see_all | (sp[t, 3] * ux + sp[t, 4] * uy + sp[t, 5] * uz >= cos_half))
+    ss = np.int64(see_all | (-(sp[s, 3] * ux + sp[s, 4] * uy + sp[s, 5] * uz) >= cos_half))
+    if d2 < rr2:
+        acc[t, 0] -= ts
+        acc[t, 3] += qx * ts
+        acc[t, 4] += qy * ts
+        acc[t, 5] += qz * ts
+        acc[s, 0] -= ss
+        acc[s, 3] -= qx * ss
+        acc[s, 4] -= qy * ss
+        acc[s, 5] -= qz * ss
+    elif d2 < ro2:
+        acc[t, 1] -= ts
+        acc[t, 6] -= qh[s, 0] * ts
+        acc[t, 7] -= qh[s, 1] * ts
+        acc[t, 8] -= qh[s, 2] * ts
+        acc[s, 1] -= ss
+        acc[s, 6] -= qh[t, 0] * ss
+        acc[s, 7] -= qh[t, 1] * ss
+        acc[s, 8] -= qh[t, 2] * ss
+    else:
+        acc[t, 2] -= ts
+        acc[t, 9] -= qx * ts
+        acc[t, 10] -= qy * ts
+        acc[t, 11] -= qz * ts
+        acc[s, 2] -= ss
+        acc[s, 9] += qx * ss
+        acc[s, 10] += qy * ss
+        acc[s, 11] += qz * ss
+
+
 @njit(cache=True)
-def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
+def _occlude(sp, qh, acc, boxes, rr2, ro2, ra2, cos_half, see_all):
+    """Line of sight: remove from the zone sums every pair in range whose segment passes
+    through a solid column (``walls.segment_blocked``). Only agents within r_a of a solid can
+    be in such a pair, so the pass is over those. Returns how many pairs were removed."""
+    m = sp.shape[0]
+    if boxes.shape[0] == 0 or m < 2:
+        return 0
+    ra = math.sqrt(ra2)
+    near = np.empty(m, dtype=np.int64)
+    nn = 0
+    for t in range(m):
+        for b in range(boxes.shape[0]):
+            d, _, _ = closest_away(sp[t, 0], sp[t, 1], boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3])
+            if d < ra:
+                near[nn] = t
+                nn += 1
+                break
+    removed = 0
+    for a in range(nn):
+        t = near[a]
+        for b in range(a + 1, nn):
+            s = near[b]
+            dx = sp[s, 0] - sp[t, 0]
+            dy = sp[s, 1] - sp[t, 1]
+            dz = sp[s, 2] - sp[t, 2]
+            if dx * dx + dy * dy + dz * dz >= ra2:
+                continue
+            if segment_blocked(sp[t, 0], sp[t, 1], sp[s, 0], sp[s, 1], boxes):
+                _unsee(sp, qh, acc, t, s, rr2, ro2, ra2, cos_half, see_all)
+                removed += 1
+    return removed
+
+
+@njit(cache=True)
+def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, boxes, out,
+                    counts):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -241,12 +333,14 @@ def couzin_allpairs(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         ranges[0, 0] = np.uint64(t + 1)
         ranges[0, 1] = np.uint64(m)
         close += _scan(sp, qh, acc, t, ranges, 1, rr2, ro2, ra2, cos_half, see_all, close2)
-    _finish_all(idx, acc, unit_h, include_self, normalise, out)
+    _occlude(sp, qh, acc, boxes, rr2, ro2, ra2, cos_half, see_all)
+    _finish_all(idx, acc, unit_h, include_self, normalise, out, counts)
     return close
 
 
 @njit(cache=True)
-def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, out):
+def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, close2, boxes, out,
+                    counts):
     unit_h = np.empty_like(head)
     unit_rows(head, head, unit_h)
     _copy_inactive(active, unit_h, out)
@@ -289,7 +383,8 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
             z1 = min(cz + zreach, nz - 1)
             nr = _grid_ranges(cx, cy, z0, z1, reach, dims, start, t, ranges)
             close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
-        _finish_all(order, acc, unit_h, include_self, normalise, out)
+        _occlude(sp, qh, acc, boxes, rr2, ro2, ra2, cos_half, see_all)
+        _finish_all(order, acc, unit_h, include_self, normalise, out, counts)
         return close
     # a sparse, spread-out swarm: a spatial hash instead of a dense grid (rows in index order)
     cells, hstart, horder, mask = build_cells(pos, idx, math.sqrt(ra2) * (1.0 + 1e-9))
@@ -305,5 +400,6 @@ def couzin_celllist(pos, head, active, rr2, ro2, ra2, cos_half, see_all, include
         i = horder[t]
         nr = _bucket_ranges(cells[i, 0], cells[i, 1], cells[i, 2], mask, buckets, hstart, t, ranges)
         close += _scan(sp, qh, acc, t, ranges, nr, rr2, ro2, ra2, cos_half, see_all, close2)
-    _finish_all(horder, acc, unit_h, include_self, normalise, out)
+    _occlude(sp, qh, acc, boxes, rr2, ro2, ra2, cos_half, see_all)
+    _finish_all(horder, acc, unit_h, include_self, normalise, out, counts)
     return close

@@ -151,10 +151,10 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
     each pair once. Outputs by position k in idx: nn2[k] the squared distance to the nearest
     agent within link_r (inf if none), lo_acc[k] / lo_cnt[k] the sum of the unit headings
     (unit_h) of, and the number of, agents within local_r. Returns (pairs closer than
-    close_r, connected components of the 'closer than link_r' graph)."""
+    close_r, connected components of the 'closer than link_r' graph, agents in the largest)."""
     m = idx.shape[0]
     if m == 0:
-        return 0, 0
+        return 0, 0, 0
     scan2 = scan_r * scan_r
     link2 = link_r * link_r
     local2 = local_r * local_r
@@ -214,11 +214,18 @@ def neighbour_pairs(pos, unit_h, idx, scan_r, link_r, local_r, close_r, want_nn,
                         lo_acc[kt, c] += unit_h[j, c]
                         lo_acc[ks, c] += unit_h[i, c]
     groups = 0
+    largest = 0
     if want_groups:
+        size = np.zeros(m, dtype=np.int64)
         for k in range(m):
-            if _find(parent, k) == k:
+            root = _find(parent, k)
+            size[root] += 1
+            if root == k:
                 groups += 1
-    return close, groups
+        for k in range(m):
+            if size[k] > largest:
+                largest = size[k]
+    return close, groups, largest
 
 
 @njit(cache=True)

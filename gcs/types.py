@@ -363,7 +363,7 @@ class Environment:
 
     ``ground``: a floor at ``ground_d_m`` (down is positive, so agents fly at d < ground_d_m);
     ``ceiling_d_m``: a ceiling (None: none). ``geofence_min_ned``/``geofence_max_ned``: an
-    axis-aligned box (None: none). ``avoid_range_m``: how far ahead obstacles are sensed.
+    axis-aligned box (None: none).
     ``min_separation_m``: closer than this to another agent is a safety event.
     ``wall_margin_m``: the clearance a solid keeps from an agent beyond what its turn needs (a
     solid is a repulsion neighbour within ``wall_margin_m + R (1 - sin beta)``, docs/swarm.md).
@@ -376,7 +376,6 @@ class Environment:
     geofence_min_ned: np.ndarray | None = None
     geofence_max_ned: np.ndarray | None = None
     walls: tuple[Wall, ...] = ()
-    avoid_range_m: float = 3.0
     min_separation_m: float = 0.5
     wall_margin_m: float = 1.0
 
@@ -391,8 +390,8 @@ class Environment:
             object.__setattr__(self, "geofence_min_ned", lo)
             object.__setattr__(self, "geofence_max_ned", hi)
         object.__setattr__(self, "walls", tuple(self.walls))
-        if self.avoid_range_m <= 0 or self.min_separation_m < 0:
-            raise ValueError("Environment.avoid_range_m must be > 0 and min_separation_m >= 0")
+        if self.min_separation_m < 0:
+            raise ValueError("Environment.min_separation_m must be >= 0")
         if not (math.isfinite(self.wall_margin_m) and self.wall_margin_m >= 0):
             raise ValueError(f"Environment.wall_margin_m must be finite and >= 0, got {self.wall_margin_m!r}")
         if self.ceiling_d_m is not None and self.ground and self.ceiling_d_m >= self.ground_d_m:

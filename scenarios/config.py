@@ -92,7 +92,6 @@ SCHEMA: dict[str, Key] = {
     "environment.geofence_min_ned": Key("optional_vec3", None, "geofence box lower corner [n, e, d] (m)"),
     "environment.geofence_max_ned": Key("optional_vec3", None, "geofence box upper corner [n, e, d] (m)"),
     "environment.walls": Key("walls", [], "walls across the path: tables with north_m, thickness_m, gap_east_min_m, gap_east_max_m"),
-    "environment.avoid_range_m": Key("float", 3.0, "obstacles are sensed this far ahead (m)", _pos, "> 0"),
     "environment.min_separation_m": Key("float", 0.5, "closer than this to another agent is a safety event (m)", _nonneg, ">= 0"),
     "environment.wall_margin_m": Key("float", 1.0, "a wall is a repulsion neighbour within this margin plus the turn's clearance R(1 − sin β) (m; docs/swarm.md)", _nonneg, ">= 0"),
     # influence (seed eqs. 5-7)
@@ -329,7 +328,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
         geofence_min_ned=None if gf_min is None else np.array(gf_min),
         geofence_max_ned=None if gf_max is None else np.array(gf_max),
         walls=tuple(Wall(**w) for w in values["environment.walls"]),
-        avoid_range_m=values["environment.avoid_range_m"], min_separation_m=values["environment.min_separation_m"],
+        min_separation_m=values["environment.min_separation_m"],
         wall_margin_m=values["environment.wall_margin_m"],
     )
     tuning = Tuning(alpha=values["influence.alpha"], K=values["influence.K"], B=values["influence.B"],

@@ -124,8 +124,11 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
                 progress(state.t_s)
         recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
                         made_by[1], autonomy_share=made_by[2], detail=made_by[3])
+        effort = getattr(getattr(operator, "source", operator), "effort", None)
+        effort_figures = effort() if callable(effort) else {}
     finally:
         if operator is not None:
             operator.close()
     metrics = recorder.summary(steps=steps, duration_s=steps * params.tau_s)
+    metrics.update(effort_figures)
     return KinematicResult(metrics=metrics, recorder=recorder, final_state=state)

@@ -58,7 +58,7 @@ class SourceUnavailableError(RuntimeError):
     """
 
 
-OTHER_SOURCES_HINT = "use operator.kind = replay (with operator.file), keyboard, canyon, pulse, hold or none instead"
+OTHER_SOURCES_HINT = "use operator.kind = replay (with operator.file), keyboard, shepherd, canyon, pulse, hold or none instead"
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +106,12 @@ _FADE_KEYS: dict[str, KeySpec] = {
     "fade_out_s": KeySpec(float, 0.5, "time for a hand's weight to go 1 -> 0 on release/tracking loss (s)", minimum=0.0),
 }
 
+# issue 18: a scripted operator engages only once the swarm has settled into its mill
+_ENGAGE_KEYS: dict[str, KeySpec] = {
+    "engage_m_group": KeySpec(float, 0.0, "engage only once the milling order seen has stayed at or above this for engage_hold_s (0: no wait)", minimum=0.0, maximum=1.0),
+    "engage_hold_s": KeySpec(float, 10.0, "how long the milling order must hold before engaging (s)", minimum=0.0),
+}
+
 OPERATOR_KINDS: dict[str, OperatorKind] = {
     "none": OperatorKind("no operator: both hands idle", "vr_input.scripted:make_none"),
     "hold": OperatorKind(
@@ -150,7 +156,32 @@ OPERATOR_KINDS: dict[str, OperatorKind] = {
             "tremor_m": KeySpec(float, 0.0, "standard deviation of hand tremor (tracking m), drawn from the seed", minimum=0.0),
             "nudge_on_s": KeySpec(float, math.inf, "nudging: from start_s, hold the clutches this long (s), then let go for nudge_off_s, and again", minimum=1e-6),
             "nudge_off_s": KeySpec(float, 0.0, "nudging: let go this long (s) between nudges; 0: hold throughout (no nudging)", minimum=0.0),
+            **_ENGAGE_KEYS,
             **_CALIBRATION_KEYS,
+            **_FADE_KEYS,
+        },
+    ),
+    "shepherd": OperatorKind(
+        "scripted operator that watches the swarm and herds it through walls[wall_index]'s gap: collect when too wide for the lane, drive toward the goal at a regulated push (vr_input/shepherd.py)",
+        "vr_input.shepherd:make_shepherd",
+        {
+            "wall_index": KeySpec(int, 0, "which Environment.walls entry to traverse", minimum=0),
+            "start_s": KeySpec(float, 0.0, "do not engage before this time (s)"),
+            "latency_s": KeySpec(float, 0.3, "observation latency: the operator acts on the view this old (s)", minimum=0.0),
+            **_ENGAGE_KEYS,
+            "push_target": KeySpec(float, 0.5, "the median |α·u_i| the driving plane is placed for (units of d_i)", minimum=0.0),
+            "lead_max_m": KeySpec(float, 20.0, "farthest the driving plane is held ahead of the centroid (m)", minimum=0.0),
+            "plane_speed_m_s": KeySpec(float, 10.0, "largest speed of a plane in the world (m/s; a hand's 1 m/s at scale 10)", minimum=1e-6),
+            "plane_turn_deg_s": KeySpec(float, 90.0, "largest turn rate of a plane's normal (deg/s)", minimum=1e-6),
+            "standoff_m": KeySpec(float, 12.0, "the approach point lies this far before the wall's near face, on the lane's centre line (m)", minimum=0.0),
+            "goal_beyond_m": KeySpec(float, 15.0, "the final goal lies this far past the far face, on the centre line (m)", minimum=0.0),
+            "lane_margin_m": KeySpec(float, 1.0, "an agent closer than this to the lane's edge counts as outside the lane (m)", minimum=0.0),
+            "collect_range_m": KeySpec(float, 30.0, "collect (narrow the swarm) only within this distance of the near face (m)", minimum=0.0),
+            "face_guard_m": KeySpec(float, 10.0, "within this distance of the near face, no pull toward it while agents are outside the lane (m)", minimum=0.0),
+            "drive_on_deg": KeySpec(float, 30.0, "start driving when the swarm's heading is this far off the goal (deg)", minimum=0.0, maximum=180.0),
+            "drive_off_deg": KeySpec(float, 10.0, "let go once the heading is within this of the goal (and progress is twice min_progress_m_s) (deg)", minimum=0.0, maximum=180.0),
+            "min_progress_m_s": KeySpec(float, 0.5, "drive while the swarm's speed toward the goal is below this (m/s)", minimum=0.0),
+            "release_margin_m": KeySpec(float, 3.0, "let go of everything once every agent is this far past the far face (m)", minimum=0.0),
             **_FADE_KEYS,
         },
     ),

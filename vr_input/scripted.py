@@ -1,4 +1,5 @@
-"""Scripted operators: ``none``, ``hold``, ``pulse`` (the paper's Fig. 4) and ``canyon``.
+"""Scripted operators: ``none``, ``hold``, ``pulse`` (the paper's Fig. 4) and ``canyon`` (``shepherd``
+lives in shepherd.py).
 
 All are deterministic functions of (time, view, seed). ``pulse`` and ``hold`` write world planes
 directly; ``canyon`` is a stand-in for a person: it moves two virtual hands in tracking space
@@ -25,6 +26,7 @@ from gcs.types import ControllerPair, ControllerPose, Environment, SwarmView, Wa
 from .base import OperatorConfigError
 from .calibration import Calibration, CentroidAnchor, RawSample
 from .fading import FadeSettings, HandFader
+from .watch import EngageGate
 
 __all__ = ["AXES", "CanyonOperator", "HoldOperator", "IdleOperator", "Pulse", "PulseOperator",
            "make_canyon", "make_hold", "make_none", "make_pulse"]
@@ -253,13 +255,15 @@ class CanyonOperator:
                  start_s: float = 0.0, latency_s: float = 0.3, hand_speed_m_s: float = 1.0,
                  workspace_half_m: tuple[float, float, float] = (0.6, 0.6, 0.4), lead_m: float = 6.0,
                  release_margin_m: float = 3.0, tremor_m: float = 0.0, hand_turn_deg_s: float = 180.0,
-                 nudge_on_s: float = math.inf, nudge_off_s: float = 0.0, seed: int = 0) -> None:
+                 nudge_on_s: float = math.inf, nudge_off_s: float = 0.0, engage_m_group: float = 0.0,
+                 engage_hold_s: float = 10.0, seed: int = 0) -> None:
         self.wall, self.calibration, self.anchor = wall, calibration, anchor
         self.start_s, self.latency_s, self.hand_speed_m_s = start_s, latency_s, hand_speed_m_s
         self.workspace_half_m = np.asarray(workspace_half_m, float)
         self.lead_m, self.release_margin_m, self.tremor_m = lead_m, release_margin_m, tremor_m
         self.hand_turn_deg_s = hand_turn_deg_s
         self.nudge_on_s, self.nudge_off_s = nudge_on_s, nudge_off_s
+        self.gate = EngageGate(engage_m_group, engage_hold_s)
         self.rng = np.random.default_rng(seed)
         self.faders = {"lateral": HandFader(fade), "push": HandFader(fade)}
         self.hands = {"lateral": calibration.reference_tracking.copy(), "push": calibration.reference_tracking.copy()}
@@ -337,7 +341,9 @@ class CanyonOperator:
             push_world = anchor_ned + np.array([plane_n - anchor_ned[0], 0.0, 0.0])
             self.phase = "released" if self.released else ("push" if narrow else "align")
         lateral_world = anchor_ned + np.array([0.0, gap_centre_e - anchor_ned[1], 0.0])
-        clutch = (t_s >= self.start_s) and not self.released and self.nudging(t_s)
+        if len(pos):
+            self.gate.update(t_s, view)
+        clutch = (t_s >= self.start_s) and self.gate.open and not self.released and self.nudging(t_s)
         return _Intent(t_s, c.position_to_tracking(lateral_world, anchor_ned),
                        c.position_to_tracking(push_world, anchor_ned), clutch and self.lateral_on, clutch,
                        c.direction_to_tracking(normal))
@@ -346,7 +352,8 @@ class CanyonOperator:
         """Inside an engaged window of the nudge cycle (always, with ``nudge_off_s`` = 0)."""
         if self.nudge_off_s <= 0.0 or not math.isfinite(self.nudge_on_s):
             return True
-        return (t_s - self.start_s) % (self.nudge_on_s + self.nudge_off_s) < self.nudge_on_s
+        start = max(self.start_s, self.gate.opened_at_s or 0.0)  # the cycle starts when the operator may engage
+        return (t_s - start) % (self.nudge_on_s + self.nudge_off_s) < self.nudge_on_s
 
     def sample(self, t_s: float, view: SwarmView) -> ControllerPair:
         anchor_ned, anchor_vel = self.anchor.update(t_s, view.centroid_ned if len(view.pos_ned) else None)
@@ -406,4 +413,5 @@ def make_canyon(cfg: Mapping[str, Any], *, environment: Environment, seed: int) 
                           workspace_half_m=tuple(cfg["workspace_half_m"]), lead_m=cfg["lead_m"],
                           release_margin_m=cfg["release_margin_m"], tremor_m=cfg["tremor_m"],
                           hand_turn_deg_s=cfg["hand_turn_deg_s"], nudge_on_s=cfg["nudge_on_s"],
-                          nudge_off_s=cfg["nudge_off_s"], seed=seed)
+                          nudge_off_s=cfg["nudge_off_s"], engage_m_group=cfg["engage_m_group"],
+                          engage_hold_s=cfg["engage_hold_s"], seed=seed)

@@ -22,9 +22,8 @@ import numpy as np
 from numba import njit
 
 from gcs.safety._kernel import _nan_to_num, safety_kernel
-from gcs.swarm._kernels import autonomy_sum, couzin_allpairs, couzin_celllist, nearest_distances, order_sums, turn
-from gcs.swarm._kernels.walls import shed_into_faces, wall_repulsion
-from gcs.swarm._obstacle_kernels import avoid
+from gcs.swarm._kernels import autonomy_sum, couzin_allpairs, couzin_celllist, nearest_distances, order_sums, turn, unit_rows
+from gcs.swarm._kernels.walls import obstacle_repulsion, shed_into_faces
 
 __all__ = ["HAND_COLS", "tick_kernel"]
 
@@ -123,7 +122,7 @@ def _turn_cosines(head, turned, alone, members, eps, out):
 def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
                 has_pair, hands, B, K, sign, alpha, u_max, stroke_m, stroke_v, damp_centroid, gate_repulsion,
                 rr2, ro2, ra2, cos_half, see_all, include_self, normalise, use_celllist,
-                planes, boxes, avoid_range_m, turn_m, radius_m, wall_margin_m_model, avoid_gain, max_turn, noise,
+                planes, boxes, radius_m, wall_margin_m_model, max_turn, noise,
                 noise_sd, noise_first, speed, turn_eps,
                 age_s, has_age, loss, has_loss, lo_env, hi_env, walls, wall_margin_m, max_age_s, lag_s,
                 loss_time_s, max_loss, fence_horizon_s, restore_m_s, target_sep_m, sep_horizon_s, guard_m,
@@ -181,29 +180,31 @@ def tick_kernel(pos_raw, vel_raw, present, members_loop, heading_in, yaw_in,
         else:
             couzin_allpairs(pos, head, members, rr2, ro2, ra2, cos_half, see_all, include_self, normalise, 0.0, boxes,
                             desired, counts)
-        if boxes.shape[0] > 0:
-            wall_repulsion(pos, head, members, boxes, radius_m, wall_margin_m_model, normalise, desired, repelled)
+        obstacles = boxes.shape[0] > 0 or planes.shape[0] > 0
+        if obstacles:
+            obstacle_repulsion(pos, head, members, boxes, planes, radius_m, wall_margin_m_model, normalise, desired,
+                               repelled)
         influenced = desired
         influencing = has_pair and alpha != 0.0
         if influencing:
             influenced = np.empty((n, 3))
             for i in range(n):
-                gated = gate_repulsion and counts[i, 0] > 0
+                gated = (gate_repulsion and counts[i, 0] > 0) or repelled[i]
                 for k in range(3):
                     alpha_u[i, k] = 0.0 if gated else alpha * u[i, k]
-            if boxes.shape[0] > 0:
-                shed_into_faces(pos, members, boxes, radius_m + wall_margin_m_model, alpha_u)
+            if obstacles:
+                shed_into_faces(pos, members, boxes, planes, radius_m + wall_margin_m_model, alpha_u)
             for i in range(n):
                 for k in range(3):
                     influenced[i, k] = desired[i, k] + alpha_u[i, k]
         else:
             alpha_u[:, :] = 0.0
-        avoid(pos, head, influenced, members, planes, avoid_range_m, turn_m, avoid_gain, steered)
+        unit_rows(influenced, head, steered)
         turn(head, steered, members, max_turn, noise, noise_sd, noise_first, heading_out)
         if influencing:  # the same agents from the same state and noise draw, without the operator
             alone_dir = np.empty((n, 3))
             alone = np.empty((n, 3))
-            avoid(pos, head, desired, members, planes, avoid_range_m, turn_m, avoid_gain, alone_dir)
+            unit_rows(desired, head, alone_dir)
             turn(head, alone_dir, members, max_turn, noise, noise_sd, noise_first, alone)
             _turn_cosines(head, heading_out, alone, members, turn_eps, turn_cos)
         for i in range(n):  # the new SwarmState normalises its headings once more (the last bit can move)

@@ -27,7 +27,7 @@ from gcs.safety import SafetyConfig, SafetyResult, apply_safety
 from gcs.safety.filters import tick_constants as safety_constants
 from gcs.swarm._kernels import as_bool, as_f64
 from gcs.swarm.model import ALLPAIRS_MAX_N, TURN_EPS_RAD
-from gcs.swarm.obstacles import AVOID_GAIN, environment_tables, turn_radius_m, turn_range_m
+from gcs.swarm.obstacles import environment_tables, turn_radius_m
 from gcs.types import ControllerPair, CouzinParams, DampingOn, Environment, InfluenceSign, SwarmState, Tuning
 
 __all__ = ["TickInput", "TickMetrics", "TickOutput", "compute_tick", "compute_tick_fused", "initial_heading"]
@@ -157,7 +157,7 @@ def _constants(inp: TickInput) -> tuple:
     if hit is not None and all(a is b for a, b in zip(hit[0], owners, strict=True)):  # type: ignore[arg-type]
         return hit[1]
     t, p, env, cfg = owners
-    planes, _, boxes = environment_tables(env)  # boxes: the solids (line of sight, wall repulsion)
+    planes, _, boxes = environment_tables(env)  # the obstacles: limit planes and solids (line of sight)
     couzin = (p.r_r ** 2, p.r_o ** 2, p.r_a ** 2, math.cos(math.radians(p.fov_deg) / 2.0), p.fov_deg >= 360.0,
               bool(p.include_self_in_orientation), bool(p.normalise_desired))
     influence = (np.ascontiguousarray(t.B, dtype=np.float64), np.ascontiguousarray(t.K, dtype=np.float64),
@@ -166,9 +166,8 @@ def _constants(inp: TickInput) -> tuple:
                  math.nan if t.stroke_m is None else float(t.stroke_m),
                  math.nan if t.stroke_speed_m_s is None else float(t.stroke_speed_m_s),
                  t.damping_on is DampingOn.CENTROID, bool(t.gate_repulsion))
-    motion = (planes, boxes, float(env.avoid_range_m), float(turn_range_m(p.speed_m_s, p.turn_rate_deg_s)),
-              float(turn_radius_m(p.speed_m_s, p.turn_rate_deg_s)), float(env.wall_margin_m),
-              AVOID_GAIN, float(p.max_turn_rad))
+    motion = (planes, boxes, float(turn_radius_m(p.speed_m_s, p.turn_rate_deg_s)), float(env.wall_margin_m),
+              float(p.max_turn_rad))
     value = (influence, couzin, motion, float(p.noise_sd_rad), p.noise_order == "before_turn", float(p.speed_m_s),
              safety_constants(env, cfg))
     if len(_CONSTANTS) > 64:

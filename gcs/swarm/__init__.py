@@ -1,7 +1,7 @@
 """The Couzin swarm model on (N,3) arrays (pure maths: numpy, numba, gcs.types).
 
 ``step`` is the whole transition: social rules (``couzin_directions``), the operator's
-influence added by the caller's ``u_ned``/``alpha``, obstacle priority (``avoid_obstacles``),
+influence added by the caller's ``u_ned``/``alpha``, obstacles as top-priority neighbours (``repel_obstacles``),
 the turn-rate limit with noise (``turn_toward``) and the move. The order parameters are pure
 functions of positions and headings. See docs/swarm.md.
 """
@@ -19,14 +19,13 @@ from gcs.swarm.metrics import (
     polarisation,
 )
 from gcs.swarm.model import ALLPAIRS_MAX_N, StepResult, couzin_directions, step, turn_toward
-from gcs.swarm.obstacles import avoid_obstacles, safety_events, solid_contacts
+from gcs.swarm.obstacles import repel_obstacles, safety_events, solid_contacts
 
 __all__ = [
     "ALLPAIRS_MAX_N",
     "NeighbourStats",
     "StepResult",
     "autonomy_share",
-    "avoid_obstacles",
     "centroid",
     "count_groups",
     "couzin_directions",
@@ -36,6 +35,7 @@ __all__ = [
     "neighbour_stats",
     "order_parameters",
     "polarisation",
+    "repel_obstacles",
     "safety_events",
     "solid_contacts",
     "step",

@@ -13,7 +13,7 @@ import numpy as np
 
 from gcs.swarm import _kernels
 from gcs.swarm._kernels import walls as _walls
-from gcs.swarm.obstacles import avoid_obstacles, environment_tables, turn_radius_m, turn_range_m
+from gcs.swarm.obstacles import environment_tables, turn_radius_m
 from gcs.types import NOISE_ORDERS, CouzinParams, Environment, SwarmState
 
 __all__ = ["ALLPAIRS_MAX_N", "StepResult", "couzin_directions", "step", "turn_toward"]
@@ -145,7 +145,7 @@ class StepResult:
 
     state: SwarmState
     desired_ned: np.ndarray  # (N,3) d_i from the social rules and the walls alone
-    steered_ned: np.ndarray  # (N,3) unit, after influence and obstacle avoidance
+    steered_ned: np.ndarray  # (N,3) unit: d' = d + alpha*u, the direction the heading turns toward
     alpha_u_ned: np.ndarray  # (N,3) alpha * u_i as added to d_i (zeros without influence)
     # pairs of active agents closer than env.min_separation_m in the state stepped *from*, as
     # ``safety_events`` counts them, found by the neighbour scan; None when the separation is
@@ -198,14 +198,14 @@ def step(
 ) -> StepResult:
     """Advance the swarm by one synchronous step of tau_s seconds.
 
-    d = couzin_directions (line of sight through the walls); the walls' top-priority
-    repulsion replaces d_i for an agent within a solid's clearance (``wall_repulsion``);
-    alpha*u, zeroed for agents with a repulsion neighbour when ``gate_repulsion`` (Couzin's
-    repulsion priority kept under influence), with its component into a face within
-    R + margin of the agent removed; d' = d + alpha*u (seed eq. 5); d'' = avoid_obstacles(d')
-    for the ground, ceiling and fence planes, told the turning room the agents need
-    (``turn_range_m``); heading' = turn_toward(heading, d''); pos' = pos + speed*tau*heading';
-    t += tau. Inactive agents keep position and heading. With alpha == 0 or u None, d' is d
+    d = couzin_directions (no line of sight through the walls' solids); the obstacles'
+    top-priority repulsion replaces d_i for an agent within an obstacle's clearance (solids,
+    the ground's clearance line, the ceiling, the fence: ``obstacle_repulsion``), and that
+    agent gets no influence (the obstacle outranks the operator too); alpha*u, zeroed for
+    agents with a repulsion neighbour when ``gate_repulsion`` (Couzin's repulsion priority
+    kept under influence), with its component into an obstacle within R + margin of the
+    agent removed; d' = d + alpha*u (seed eq. 5); heading' = turn_toward(heading, d');
+    pos' = pos + speed*tau*heading'; t += tau. Inactive agents keep position and heading. With alpha == 0 or u None, d' is d
     itself, so the result is bit-identical to a run without influence. The neighbour scan also
     counts the pairs closer than ``env.min_separation_m`` in ``state`` (``close_pairs_before``),
     which a recorder can take instead of counting them again. ``counterfactual``: also turn
@@ -220,14 +220,16 @@ def step(
     sep_m = float(env.min_separation_m)
     counted = 0.0 <= sep_m <= params.r_a  # the neighbour scan reaches every such pair
     solids = _solids(env)
+    planes = environment_tables(env)[0]
+    obstacles = solids.shape[0] > 0 or planes.shape[0] > 0
     counts = np.zeros((n, 3), dtype=np.int64)
     desired, close_pairs = _directions(pos, head, act, params, "auto", sep_m if counted else 0.0, solids, counts)
     radius_m = turn_radius_m(params.speed_m_s, params.turn_rate_deg_s)
     margin_m = float(env.wall_margin_m)
     repelled = np.zeros(n, dtype=np.bool_)
-    if solids.shape[0]:
-        _walls.wall_repulsion(pos, head, act, solids, radius_m, margin_m, bool(params.normalise_desired), desired,
-                              repelled)
+    if obstacles:
+        _walls.obstacle_repulsion(pos, head, act, solids, planes, radius_m, margin_m, bool(params.normalise_desired),
+                                  desired, repelled)
     influencing = u_ned is not None and alpha != 0.0
     if influencing:
         u = np.asarray(u_ned, dtype=np.float64)
@@ -236,20 +238,23 @@ def step(
         alpha_u = alpha * u
         if gate_repulsion:
             alpha_u[counts[:, 0] > 0] = 0.0
-        if solids.shape[0]:
-            _walls.shed_into_faces(pos, act, solids, radius_m + margin_m, alpha_u)
+        if obstacles:
+            alpha_u[repelled] = 0.0  # an obstacle as repulsion neighbour outranks the operator too
+            _walls.shed_into_faces(pos, act, solids, planes, radius_m + margin_m, alpha_u)
         influenced = desired + alpha_u
     else:
         alpha_u = np.zeros_like(desired)
         influenced = desired
-    turn_m = turn_range_m(params.speed_m_s, params.turn_rate_deg_s)
-    steered = avoid_obstacles(pos, head, influenced, env, act, turn_m=turn_m)
+    steered = np.empty_like(influenced)
+    _kernels.unit_rows(influenced, head, steered)
     noise = rng.standard_normal((n, 3)) if params.noise_sd_rad > 0.0 else _NO_NOISE  # as turn_toward draws it
     turned = _turn_with(head, steered, act, params, noise)
     turn_cos = None
     if counterfactual:
         if influencing:
-            alone = _turn_with(head, avoid_obstacles(pos, head, desired, env, act, turn_m=turn_m), act, params, noise)
+            alone_dir = np.empty_like(desired)
+            _kernels.unit_rows(desired, head, alone_dir)
+            alone = _turn_with(head, alone_dir, act, params, noise)
             turn_cos = turn_cosines(head, turned, alone, act)
         else:
             turn_cos = np.full(n, np.nan)

@@ -1,16 +1,12 @@
-"""Obstacle avoidance with priority over the social rules, and safety-event counting.
+"""Obstacles with priority over the social rules and the operator, and safety-event counting.
 
-Each obstacle is a surface the agent must not cross: the ground clearance line, the ceiling,
-the six faces of the geofence box, and each wall's two solid columns either side of its gap.
-An obstacle *threatens* an agent when the ray along its heading, or along the direction it
-is being asked to take, reaches the obstacle within ``env.avoid_range_m``, or when the
-heading closes on it with less clearance than turning away needs (``turn_m``, see
-``turn_range_m``), or when the agent is already beyond it. For every threat the component of the direction into that obstacle is
-removed and, when the heading itself is on a collision course, a push along the obstacle's
-outward normal is added, growing from 0 where the threat starts to ``AVOID_GAIN`` at
-contact. Because threats are found by rays, not by distance, an agent flying along a wall
-or straight through a gap is not pushed by the gap's edges; only a course that would strike
-solid wall within range is corrected. See docs/swarm.md.
+Every obstacle is a Couzin neighbour of top priority (``gcs.swarm._kernels.walls``, applied in
+``gcs.swarm.step``): the solids (each wall's two columns either side of its gap) and the limit
+planes (the ground's clearance line, the ceiling, the six faces of the geofence box). An
+obstacle whose closest point is nearer than the clearance the agent needs to turn away from
+it (``wall_clearance``: the margin plus R (1 - sin beta), R = ``turn_radius_m``) repels it and
+outranks the social rules and the operator; no neighbour is perceived through a solid; near an
+obstacle the operator's component into it is removed (docs/swarm.md, "Obstacles as neighbours").
 """
 
 from __future__ import annotations
@@ -25,15 +21,8 @@ from gcs.swarm._kernels import walls as _walls
 from gcs.swarm.metrics import close_pair_count
 from gcs.types import Environment
 
-__all__ = ["AVOID_GAIN", "TURN_MARGIN", "avoid_obstacles", "environment_tables", "safety_events", "solid_contacts",
-           "turn_radius_m", "turn_range_m"]
+__all__ = ["environment_tables", "repel_obstacles", "safety_events", "solid_contacts", "turn_radius_m"]
 
-AVOID_GAIN = 2.0
-# An agent at speed s turning at omega needs a clearance of s/omega * (1 - sin beta) from a
-# plane it approaches at beta from the normal to stop closing on it (s/omega head-on: 4.3 m
-# at 3 m/s and 40 deg/s). The limit planes are reacted to TURN_MARGIN times that early: the
-# ray rule blends toward the input's tangential part and noise disturbs the turn (docs/swarm.md).
-TURN_MARGIN = 3.0
 _INF = float("inf")
 
 
@@ -84,37 +73,21 @@ def turn_radius_m(speed_m_s: float, turn_rate_deg_s: float) -> float:
     return speed_m_s / math.radians(turn_rate_deg_s)
 
 
-def turn_range_m(speed_m_s: float, turn_rate_deg_s: float) -> float:
-    """TURN_MARGIN times the turning radius: how early a limit plane ahead is reacted to."""
-    return TURN_MARGIN * turn_radius_m(speed_m_s, turn_rate_deg_s)
-
-
-def avoid_obstacles(
-    pos_ned: np.ndarray,
-    heading_ned: np.ndarray,
-    desired_ned: np.ndarray,
-    env: Environment,
-    active: np.ndarray | None = None,
-    turn_m: float = 0.0,
-) -> np.ndarray:
-    """(N,3) unit directions: ``desired_ned`` (normalised), overridden near the limit planes
-    (ground clearance line, ceiling, geofence faces; solids are ``step``'s neighbours).
-
-    ``desired_ned`` may be any length (it is d + alpha*u); a zero row means "keep heading".
-    Inactive rows return the heading. A plane ahead threatens within ``env.avoid_range_m``
-    along the ray, or earlier when the agent, turning with radius ``turn_m`` (0: ignore),
-    would otherwise run out of room: the clearance it needs approaching at beta from the
-    normal is turn_m * (1 - sin beta). ``step`` passes ``turn_range_m(speed, turn rate)``.
-    """
+def repel_obstacles(pos_ned: np.ndarray, heading_ned: np.ndarray, desired_ned: np.ndarray, env: Environment,
+                    turn_radius: float, normalise: bool = True, active: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(desired with the obstacles' top-priority repulsion in the rows it applies to, (N,)
+    which rows): what ``step`` does to d_i before the influence is added (``turn_radius`` =
+    ``turn_radius_m(s, theta)``; ``normalise`` as ``CouzinParams.normalise_desired``)."""
     pos = _kernels.as_f64(pos_ned)
     head = _kernels.as_f64(heading_ned)
-    desired = _kernels.as_f64(desired_ned)
+    out = np.array(desired_ned, dtype=np.float64)
     n = pos.shape[0]
-    act = _kernels.as_bool(active, n)
-    planes = environment_tables(env)[0]
-    out = np.empty((n, 3))
-    _obstacle_kernels.avoid(pos, head, desired, act, planes, float(env.avoid_range_m), float(turn_m), AVOID_GAIN, out)
-    return out
+    planes, _, solids = environment_tables(env)
+    repelled = np.zeros(n, dtype=np.bool_)
+    _walls.obstacle_repulsion(pos, head, _kernels.as_bool(active, n), solids, planes, float(turn_radius),
+                              float(env.wall_margin_m), bool(normalise), out, repelled)
+    return out, repelled
 
 
 def solid_contacts(pos_ned: np.ndarray, active: np.ndarray | None, env: Environment) -> int:

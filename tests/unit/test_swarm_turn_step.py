@@ -110,7 +110,7 @@ def test_step_moves_at_constant_speed_and_reports_its_directions():
     np.testing.assert_allclose(r.state.pos_ned - s0.pos_ned, 0.2 * r.state.heading_ned, atol=1e-12)
     assert r.state.t_s == pytest.approx(0.1)
     np.testing.assert_array_equal(r.desired_ned, couzin_directions(s0.pos_ned, s0.heading_ned, s0.active, p))
-    np.testing.assert_array_equal(r.steered_ned, r.desired_ned)  # free space, no influence
+    np.testing.assert_allclose(r.steered_ned, r.desired_ned, rtol=0, atol=1e-15)  # free space, no influence: d itself, normalised
     assert (angle(s0.heading_ned, r.state.heading_ned) <= p.max_turn_rad + 4 * p.noise_sd_rad).all()
 
 

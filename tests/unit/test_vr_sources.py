@@ -24,7 +24,7 @@ VIEW = SwarmView(0.0, np.array([[0.0, 0.0, -10.0], [2.0, 0.0, -10.0]]), np.zeros
 
 def test_schema_lists_every_kind_with_typed_defaults():
     schema = operator_schema()
-    assert set(schema) == {"none", "hold", "pulse", "canyon", "replay", "openvr", "keyboard", "webxr"}
+    assert set(schema) == {"none", "hold", "pulse", "canyon", "shepherd", "replay", "openvr", "keyboard", "webxr"}
     assert set(schema) == set(OPERATOR_KINDS)
     for kind, keys in schema.items():
         for key, (typ, default, description) in keys.items():

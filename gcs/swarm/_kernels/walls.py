@@ -1,29 +1,33 @@
-"""Solids as Couzin neighbours: the closest point of each solid column, the line of sight
-through the columns, and the operator's push into a face shed near it.
+"""Obstacles as Couzin neighbours: the closest point of each solid column and of each limit
+plane, the line of sight through the columns, and the operator's push into a face shed near it.
 
 A solid is a column ``n_min <= north <= n_max, e_min <= east <= e_max`` of every height (a
-wall with a gap is two of them, ``obstacles.environment_tables``). Three rules (docs/swarm.md,
-"Walls as neighbours"):
+wall with a gap is two of them); a limit plane is the ground's clearance line, the ceiling or
+a geofence face (``obstacles.environment_tables``). Three rules (docs/swarm.md, "Obstacles as
+neighbours"):
 
-- **top-priority repulsion**: a solid whose closest point is nearer than the clearance the
-  agent needs to stop closing on it, ``margin + R (1 - sin beta)`` (R = s/omega the turning
+- **top-priority repulsion**: an obstacle whose closest point is nearer than the clearance the
+  agent needs to stop closing on it, ``margin + R cos(beta)`` (R = s/omega the turning
   radius, beta the angle between the heading and the line to the closest point: R head-on,
-  only the margin when flying along the face), is a repulsion neighbour that outranks every
-  other: d_i = the sum over those solids of the unit vector away from the closest point plus
-  the unit vector along the face toward the side the heading leans to (eq. 1 with the solids
-  as the neighbours, turned 45 deg along the face so that the turn away is horizontal and
-  well defined). The closest point covers faces, edges and corners alike.
+  only the margin when flying along the face; R cos(beta) bounds what a full-rate turn closes
+  whichever way it goes), is a repulsion neighbour that outranks every other: d_i = (the sum
+  of the unit vectors away from those closest points, normalised) plus (the heading with its
+  components into them removed, normalised): eq. 1 with the obstacles as the neighbours,
+  turned 45 deg along the faces so that the turn away is well defined. The closest point covers faces, edges and
+  corners alike, and a concave corner (a wall on the ground) adds both normals. The
+  operator's influence does not reach an agent an obstacle repels (``gcs.swarm.step``).
 - **line of sight**: an agent does not perceive a neighbour behind a solid (the segment
   between them crosses a column), in any zone.
-- **no push into a face**: within ``R + margin`` of a solid, the component of the operator's
-  alpha*u_i that points into it is removed, so the operator can slide agents along a face
-  but never press them into it.
+- **no push into a face**: within ``R + margin`` of an obstacle, the component of the
+  operator's alpha*u_i that points into it is removed, so the operator can slide agents along
+  a face but never press them into it.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from gcs.swarm._kernels.arrays import _norm3
@@ -99,22 +103,39 @@ def segment_blocked(ax, ay, bx, by, boxes):
 
 @njit(cache=True)
 def wall_clearance(closing, turn_m, margin_m):
-    """The distance at which a solid becomes a repulsion neighbour, for an agent whose heading
-    closes on it with cos(angle to the line toward it) = ``closing``: the normal distance a
-    turn of radius turn_m covers before it runs parallel, turn_m (1 - sin beta), plus the
-    margin (only the margin when not closing)."""
+    """The distance at which an obstacle becomes a repulsion neighbour, for an agent whose
+    heading closes on it with cos(angle to the line toward it) = ``closing``: the margin plus
+    turn_m * closing, the most a turn of radius turn_m at full rate closes on it before it
+    runs parallel, whichever way the turn goes (as long as it does not turn toward it; the
+    best way, straight away from it, closes turn_m (1 - sin beta)). Only the margin when not
+    closing."""
     if closing <= 0.0:
         return margin_m
-    return margin_m + turn_m * (1.0 - math.sqrt(max(0.0, 1.0 - closing * closing)))
+    return margin_m + turn_m * closing
 
 
 @njit(cache=True)
-def wall_repulsion(pos, head, active, boxes, turn_m, margin_m, normalise, desired, repelled):
-    """Overwrite ``desired`` for every active agent that has a solid within its clearance
-    (``wall_clearance``) with the sum of the unit vectors away from those solids' closest
-    points (unit when ``normalise``; the previous heading when they cancel exactly), and mark
-    it in ``repelled``. Returns how many agents were repelled."""
+def _plane_away(px, py, pz, planes, k):
+    """(distance, unit away vector) from limit plane k (q, n; allowed where (p - q).n > 0): the
+    signed distance clamped at 0 beyond the plane, and the plane's normal."""
+    nx, ny, nz = planes[k, 3], planes[k, 4], planes[k, 5]
+    s = (px - planes[k, 0]) * nx + (py - planes[k, 1]) * ny + (pz - planes[k, 2]) * nz
+    return max(s, 0.0), nx, ny, nz
+
+
+@njit(cache=True)
+def obstacle_repulsion(pos, head, active, boxes, planes, turn_m, margin_m, normalise, desired, repelled):
+    """Overwrite ``desired`` for every active agent that has an obstacle within its clearance
+    (``wall_clearance``: a solid column's closest point, or a limit plane) and mark it in
+    ``repelled``: d = A/|A| + T/|T| (unit when ``normalise``), A the sum of the unit vectors
+    away from those obstacles, T the heading with its components into them removed (along the
+    faces, on the side the heading leans to; a horizontal perpendicular of A when nothing is
+    left): the turn goes in the plane of the heading and the way out, and never toward a
+    direction exactly behind, whose turning plane is arbitrary. Returns how many agents were
+    repelled."""
     count = 0
+    nw = boxes.shape[0] + planes.shape[0]
+    normals = np.empty((nw, 3))
     for i in range(pos.shape[0]):
         repelled[i] = False
         if not active[i]:
@@ -124,41 +145,62 @@ def wall_repulsion(pos, head, active, boxes, turn_m, margin_m, normalise, desire
         if hn > 0.0:
             hx /= hn
             hy /= hn
-        sx = sy = 0.0
-        hit = False
+            hz /= hn
+        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        ax = ay = az = 0.0
+        m = 0
         for k in range(boxes.shape[0]):
-            d, wx, wy = closest_away(pos[i, 0], pos[i, 1], boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
+            d, wx, wy = closest_away(px, py, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
             if d < wall_clearance(-(hx * wx + hy * wy), turn_m, margin_m):
-                # away from the closest point and along the face, to the side the heading leans
-                # to: 45 deg off the face, so the turn is horizontal and never toward a
-                # direction exactly behind (whose turning plane is arbitrary: it dives or
-                # climbs), and it stops closing as fast as turning straight away would
-                tx, ty = -wy, wx
-                if hx * tx + hy * ty < 0.0:
-                    tx, ty = wy, -wx
-                sx += wx + tx
-                sy += wy + ty
-                hit = True
-        if not hit:
+                normals[m, 0], normals[m, 1], normals[m, 2] = wx, wy, 0.0
+                m += 1
+                ax += wx
+                ay += wy
+        for k in range(planes.shape[0]):
+            d, wx, wy, wz = _plane_away(px, py, pz, planes, k)
+            if d < wall_clearance(-(hx * wx + hy * wy + hz * wz), turn_m, margin_m):
+                normals[m, 0], normals[m, 1], normals[m, 2] = wx, wy, wz
+                m += 1
+                ax += wx
+                ay += wy
+                az += wz
+        if m == 0:
             continue
         repelled[i] = True
         count += 1
-        n = math.sqrt(sx * sx + sy * sy)
-        if n <= 1e-12:  # opposite faces cancel (eq. 4's rule): keep the heading
+        an = _norm3(ax, ay, az)
+        if an <= 1e-12:  # opposite obstacles cancel (eq. 4's rule): keep the heading
             desired[i, 0], desired[i, 1], desired[i, 2] = head[i, 0], head[i, 1], head[i, 2]
             continue
-        if not normalise:
-            n = 1.0
-        desired[i, 0] = sx / n
-        desired[i, 1] = sy / n
-        desired[i, 2] = 0.0
+        ax /= an
+        ay /= an
+        az /= an
+        tx, ty, tz = hx, hy, hz
+        for r in range(m):
+            dot = tx * normals[r, 0] + ty * normals[r, 1] + tz * normals[r, 2]
+            if dot < 0.0:
+                tx -= dot * normals[r, 0]
+                ty -= dot * normals[r, 1]
+                tz -= dot * normals[r, 2]
+        tn = _norm3(tx, ty, tz)
+        if tn <= 1e-9:  # straight at it: along the face, either way
+            tx, ty, tz = -ay, ax, 0.0
+            tn = _norm3(tx, ty, tz)
+        if tn > 1e-9:
+            ax += tx / tn
+            ay += ty / tn
+            az += tz / tn
+        n = _norm3(ax, ay, az) if normalise else 1.0
+        desired[i, 0] = ax / n
+        desired[i, 1] = ay / n
+        desired[i, 2] = az / n
     return count
 
 
 @njit(cache=True)
-def shed_into_faces(pos, active, boxes, near_m, vec):
-    """Remove from each active row of ``vec`` the component pointing into any solid whose
-    closest point is within ``near_m``. Returns how many rows were changed."""
+def shed_into_faces(pos, active, boxes, planes, near_m, vec):
+    """Remove from each active row of ``vec`` the component pointing into any obstacle (solid
+    column or limit plane) closer than ``near_m``. Returns how many rows were changed."""
     changed = 0
     for i in range(pos.shape[0]):
         if not active[i]:
@@ -172,6 +214,16 @@ def shed_into_faces(pos, active, boxes, near_m, vec):
             if dot < 0.0:
                 vec[i, 0] -= dot * wx
                 vec[i, 1] -= dot * wy
+                hit = True
+        for k in range(planes.shape[0]):
+            d, wx, wy, wz = _plane_away(pos[i, 0], pos[i, 1], pos[i, 2], planes, k)
+            if d >= near_m:
+                continue
+            dot = vec[i, 0] * wx + vec[i, 1] * wy + vec[i, 2] * wz
+            if dot < 0.0:
+                vec[i, 0] -= dot * wx
+                vec[i, 1] -= dot * wy
+                vec[i, 2] -= dot * wz
                 hit = True
         if hit:
             changed += 1

@@ -171,6 +171,7 @@ OPERATOR_KINDS: dict[str, OperatorKind] = {
             **_ENGAGE_KEYS,
             "push_target": KeySpec(float, 0.5, "the median |α·u_i| the driving plane is placed for (units of d_i)", minimum=0.0),
             "lead_max_m": KeySpec(float, 20.0, "farthest the driving plane is held ahead of the centroid (m)", minimum=0.0),
+            "clear_m": KeySpec(float, 1.0, "the driving plane stays at least this far ahead of the swarm's front (m)", minimum=0.0),
             "plane_speed_m_s": KeySpec(float, 10.0, "largest speed of a plane in the world (m/s; a hand's 1 m/s at scale 10)", minimum=1e-6),
             "plane_turn_deg_s": KeySpec(float, 90.0, "largest turn rate of a plane's normal (deg/s)", minimum=1e-6),
             "standoff_m": KeySpec(float, 12.0, "the approach point lies this far before the wall's near face, on the lane's centre line (m)", minimum=0.0),

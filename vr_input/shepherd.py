@@ -14,7 +14,10 @@ adapted from one dog to two planes of influence. All decisions are made on the v
   the wall on the centre line, then a point ``goal_beyond_m`` past it), a plane whose normal is
   the goal direction is held ahead of the centroid, at the lead that makes the median push
   ``|alpha u_i|`` equal ``push_target`` (the operator computes the law for the planes it holds
-  and the agents it sees, with the settings the console shows, ``SwarmView.tuning``). It
+  and the agents it sees, with the settings the console shows, ``SwarmView.tuning``), but
+  never closer than ``clear_m`` ahead of the swarm's front (a plane through the swarm would
+  pull its front back and squeeze it: with a spring that saturates, the push then stays at
+  what the clear placement gives). It
   drives while the swarm's heading is off the goal by more than ``drive_on_deg`` or its
   progress toward the goal is below ``min_progress_m_s``, and lets go once the heading is
   within ``drive_off_deg`` and the progress twice that (dead-bands: no chatter);
@@ -111,7 +114,7 @@ class ShepherdOperator:
     name = "shepherd"
 
     def __init__(self, wall: Wall, *, start_s: float = 0.0, latency_s: float = 0.3, engage_m_group: float = 0.6,
-                 engage_hold_s: float = 10.0, push_target: float = 0.5, lead_max_m: float = 20.0,
+                 engage_hold_s: float = 10.0, push_target: float = 0.5, lead_max_m: float = 20.0, clear_m: float = 1.0,
                  plane_speed_m_s: float = 10.0, plane_turn_deg_s: float = 90.0, standoff_m: float = 12.0,
                  goal_beyond_m: float = 15.0, lane_margin_m: float = 1.0, collect_range_m: float = 30.0,
                  face_guard_m: float = 10.0, drive_on_deg: float = 30.0, drive_off_deg: float = 10.0,
@@ -120,7 +123,7 @@ class ShepherdOperator:
         if not (0.0 <= drive_off_deg <= drive_on_deg <= 180.0):
             raise OperatorConfigError("operator.drive_off_deg (kind 'shepherd'): expected 0 <= drive_off_deg <= drive_on_deg <= 180")
         self.wall = wall
-        self.start_s, self.push_target, self.lead_max_m = start_s, push_target, lead_max_m
+        self.start_s, self.push_target, self.lead_max_m, self.clear_m = start_s, push_target, lead_max_m, clear_m
         self.standoff_m, self.goal_beyond_m, self.lane_margin_m = standoff_m, goal_beyond_m, lane_margin_m
         self.collect_range_m, self.face_guard_m = collect_range_m, face_guard_m
         self.drive_on_deg, self.drive_off_deg, self.min_progress_m_s = drive_on_deg, drive_off_deg, min_progress_m_s
@@ -178,7 +181,9 @@ class ShepherdOperator:
             u = influence_terms(seen.pos_ned, seen.vel_ned, ControllerPair(other, hand), tuning).u_ned
             return float(np.median(tuning.alpha * np.linalg.norm(u, axis=1)))
 
-        lo, hi = 0.0, self.lead_max_m
+        # never through the swarm: the plane stays clear_m ahead of the agent farthest along it
+        front = float(np.max((seen.pos_ned - c) @ normal))
+        lo, hi = min(front + self.clear_m, self.lead_max_m), max(self.lead_max_m, front + self.clear_m)
         p_hi = push(hi)
         if p_hi <= self.push_target:
             return hi, p_hi
@@ -278,7 +283,7 @@ def make_shepherd(cfg: Mapping[str, Any], *, environment: Environment, seed: int
     if idx >= len(environment.walls):
         raise OperatorConfigError(
             f"operator.wall_index (kind 'shepherd'): the environment has {len(environment.walls)} wall(s), got index {idx}")
-    keys = ("start_s", "latency_s", "engage_m_group", "engage_hold_s", "push_target", "lead_max_m", "plane_speed_m_s",
+    keys = ("start_s", "latency_s", "engage_m_group", "engage_hold_s", "push_target", "lead_max_m", "clear_m", "plane_speed_m_s",
             "plane_turn_deg_s", "standoff_m", "goal_beyond_m", "lane_margin_m", "collect_range_m", "face_guard_m",
             "drive_on_deg", "drive_off_deg", "min_progress_m_s", "release_margin_m")
     return ShepherdOperator(environment.walls[idx], fade=FadeSettings(cfg["fade_in_s"], cfg["fade_out_s"]),

@@ -111,5 +111,5 @@ def test_the_checks_can_fail() -> None:
     # an upward arrow and a missing room are seen (the parsers read the page, not a constant)
     layers = layers_in_doc(TEXT)
     assert layers["apps"] > layers["scenarios"] > layers["gcs/loop"] > layers["gcs/link"] > layers["px4_contract"]
-    broken = TEXT.replace("| 7 | `apps/` |", "| 7 | |")
+    broken = TEXT.replace("| 8 | `apps/` |", "| 8 | |")
     assert "apps" not in layers_in_doc(broken)

@@ -147,23 +147,44 @@ def obstacle_repulsion(pos, head, active, boxes, planes, turn_m, margin_m, norma
             hy /= hn
             hz /= hn
         px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        # which obstacles repel (within the heading's clearance): the solids first; a limit
+        # plane's normal joins the way out only when no solid repels (a wall's turn is
+        # horizontal, and a vertical share of the turn would slow it: R cos(beta) bounds a
+        # horizontal turn only)
         ax = ay = az = 0.0
-        m = 0
+        solid = False
         for k in range(boxes.shape[0]):
             d, wx, wy = closest_away(px, py, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
             if d < wall_clearance(-(hx * wx + hy * wy), turn_m, margin_m):
-                normals[m, 0], normals[m, 1], normals[m, 2] = wx, wy, 0.0
-                m += 1
+                solid = True
                 ax += wx
                 ay += wy
+        plane = False
         for k in range(planes.shape[0]):
             d, wx, wy, wz = _plane_away(px, py, pz, planes, k)
             if d < wall_clearance(-(hx * wx + hy * wy + hz * wz), turn_m, margin_m):
+                plane = True
+                if not solid:
+                    ax += wx
+                    ay += wy
+                    az += wz
+        if not solid and not plane:
+            continue
+        # the along-the-face part: the heading without its components into every obstacle
+        # within the head-on clearance that it closes on (closing or not as the heading turns,
+        # a concave corner's faces all stay in: the way out cannot flip between steps)
+        reach = margin_m + turn_m
+        m = 0
+        for k in range(boxes.shape[0]):
+            d, wx, wy = closest_away(px, py, boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3])
+            if d < reach:
+                normals[m, 0], normals[m, 1], normals[m, 2] = wx, wy, 0.0
+                m += 1
+        for k in range(planes.shape[0]):
+            d, wx, wy, wz = _plane_away(px, py, pz, planes, k)
+            if d < reach:
                 normals[m, 0], normals[m, 1], normals[m, 2] = wx, wy, wz
                 m += 1
-                ax += wx
-                ay += wy
-                az += wz
         if m == 0:
             continue
         repelled[i] = True

@@ -2,22 +2,33 @@
 as the Markdown tables of docs/reproduction.md.
 
 ``render(claims)`` is a pure function of the JSON: every number on the page comes from a run,
-and the words that judge it ("met", "contradicts the paper") come from the rules below, not
-from a person. ``embed_in_doc`` puts the block between the markers of its backend, so the
-kinematic and the MAVLink reproductions each own one block of the page.
+and the words that judge it come from the rules below, not from a person. Each claim is quoted
+in the paper's terms and gets one of three verdicts: **reproduced** (every criterion met),
+**not reproduced** (which criterion fails, in which arm), or **underdetermined by the paper**
+(the paper gives no figure to test against). A criterion whose threshold is ours, not the
+paper's, is marked *(ours)*. Every result is read against the α = 0 twin of the same seed.
 
-Rules (stated here, before any run):
+Rules, stated before any run (issue 18):
 
-- **milling**: a phase "mills" when its mean m_group is at least ``MILLING_M`` (0.4, issue 12's
-  target for m_group_during);
-- **Fig. 5b targets** (issue 12, kinematic, 10 seeds): traversed in at least 8 of 10, mean
-  m_group_during >= 0.4, n_groups_max = 1 in every run, no wall breach, mean
-  autonomy_share_during >= 0.5; over MAVLink (one seed) the same per run plus vehicles_lost = 0;
-- **Fig. 7, yaw departs**: in the last half of a pulse, the arithmetic mean of the agents' yaw in
-  (-180, 180] deg lies on the pulse heading's side and at least ``YAW_DEPART_DEG`` (30 deg) from 0;
-- **Fig. 7, roll and pitch nearly identical**: the two-sample KS distance between the
-  swarm-average roll series with and without influence is at most ``ATTITUDE_KS_PASS`` (0.2),
-  and the same for pitch (ATTITUDE telemetry; the kinematic model has no attitude).
+- **Fig. 5b** ("manipulate the swarm during milling, alter its aggregate orientation, fly it
+  through the gap; agent-agent interactions at the microscopic level not significantly
+  altered"), per arm over the seeds: traversed as an event (N − 1 agents at once beyond the far
+  face ≤ 180 s after engaging) in ≥ 80 % of the seeds; 0 wall contacts in every seed; cohesion
+  ``largest_group_share`` ≥ 0.95 and one group at the end in ≥ 80 %; each retention criterion
+  (``gcs.loop.retention.retention_verdict``) met in ≥ 80 %; the aggregate orientation
+  (p, m before/during/after) reported, not judged. Controls: the same operator with α = 0
+  traverses in none; a mill settled before the gap, alone, is reported.
+- **autonomy figures** (``autonomy_share_during``, ``turn_agreement``) are withheld for a run
+  whose ``bound_bind_fraction`` exceeds 0.5: they would then say what the bound is set to.
+- **the α curve** ("influence grows monotonically with α"): the Spearman rank correlation of
+  the median goal-directed centroid speed with α, per arm; reproduced when ρ ≥ 0.8 in the arm.
+- **Fig. 7** ("the average yaw hovers around zero without influence, and departs under it;
+  roll and pitch stay nearly identical"): autonomous mill |arithmetic mean yaw| ≤ 15° and
+  resultant ≤ 0.3; under a sustained push toward ±90° both signs in ≥ 80 % of the seeds:
+  circular mean within 30° of the target, resultant ≥ 0.25, arithmetic mean ≥ 30° on the
+  target's side — and in the same runs the bank KS ≤ 0.2 (kinematic) or ATTITUDE roll and
+  pitch KS ≤ 0.2 and |Δ mean| ≤ 2° (MAVLink). Reported as a frontier over the push.
+- **walls**: 0 agent-steps inside a solid in every trial.
 """
 
 from __future__ import annotations
@@ -30,20 +41,26 @@ from typing import Any
 
 from scenarios.schema_doc import embed
 
-__all__ = ["ATTITUDE_KS_PASS", "MILLING_M", "RUN_KEYS", "YAW_DEPART_DEG", "block_markers", "block_name",
-           "embed_in_doc", "fig5b_verdict", "render", "run_summary"]
+__all__ = ["BIND_WITHHOLD", "SHARE", "block_markers", "block_name", "embed_in_doc", "fig5b_criteria", "fig7_criteria",
+           "load", "render", "run_summary", "spearman"]
 
-MILLING_M = 0.4
-YAW_DEPART_DEG = 30.0
-ATTITUDE_KS_PASS = 0.2
+SHARE = 0.8  # the fraction of seeds a criterion must hold in (8 of 10)
+BIND_WITHHOLD = 0.5  # above this bound_bind_fraction no autonomy figure is a result
+COHESION = 0.95
+ALPHA_RHO = 0.8
+YAW_AUTO_DEG, YAW_AUTO_RESULTANT = 15.0, 0.3
+YAW_TARGET_DEG, YAW_RESULTANT, YAW_ARITH_DEG = 30.0, 0.25, 30.0
+BANK_KS, ATTITUDE_KS, ATTITUDE_DELTA_DEG = 0.2, 0.2, 2.0
+RETENTION_NAMES = ("NN-distance KS ≤ twin's null q95 + 0.10", "median NN within ±20 % of the twin's",
+                   "local alignment within ±0.05 of the twin's", "close encounters ≤ 1.5× the twin's rate")
 RUN_KEYS = ("seed", "traversed", "traverse_time_s", "agents_passed_fraction", "agents_breached_wall",
             "autonomy_share_during", "m_group_before", "m_group_during", "m_group_after", "p_group_during",
-            "n_groups_max", "n_groups_final", "nn_ks_during", "local_order_before", "local_order_during",
-            "settled_at_s", "safety_events", "vehicles_lost", "centroid_start_ned", "centroid_end_ned")
+            "n_groups_max", "n_groups_final", "nn_ks_during", "settled_at_s", "vehicles_lost",
+            "centroid_start_ned", "centroid_end_ned")
 
 
 def run_summary(metrics: Mapping[str, Any], seed: int | None = None) -> dict[str, Any]:
-    """The keys of one run's metrics that the claims use."""
+    """The keys of one run's metrics that the Fig. 4 / Fig. 5 rows use."""
     out = {k: metrics.get(k) for k in RUN_KEYS}
     if seed is not None:
         out["seed"] = seed
@@ -59,37 +76,71 @@ def block_markers(name: str) -> tuple[str, str]:
             f"<!-- claims:{name}:end -->")
 
 
-# -- formatting -----------------------------------------------------------------------------
+# -- small pure helpers ------------------------------------------------------------------------
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _f(value: Any, fmt: str = ".2f", unit: str = "") -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "—"
-    return f"{value:{fmt}}{unit}"
+    return f"{value:{fmt}}{unit}" if _num(value) else "—"
 
 
-def _mean(values: Sequence[Any]) -> float | None:
-    xs = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
-    return sum(xs) / len(xs) if xs else None
+def _median(values: Sequence[Any]) -> float | None:
+    xs = sorted(float(v) for v in values if _num(v))
+    if not xs:
+        return None
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
-def _range(values: Sequence[Any], fmt: str = ".2f") -> str:
-    xs = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+def _med_range(values: Sequence[Any], fmt: str = ".2f") -> str:
+    xs = [float(v) for v in values if _num(v)]
     if not xs:
         return "—"
-    if len(xs) == 1:
-        return f"{xs[0]:{fmt}}"
-    return f"{_mean(xs):{fmt}} (range {min(xs):{fmt}}–{max(xs):{fmt}})"
+    return f"{_median(xs):{fmt}} [{min(xs):{fmt}}, {max(xs):{fmt}}]"
 
 
-def _traversed(runs: Sequence[Mapping[str, Any]]) -> str:
-    ok = [r for r in runs if r.get("traversed")]
-    times = _mean([r.get("traverse_time_s") for r in ok])
-    return f"{len(ok)}/{len(runs)}" + (f" (mean traverse time {times:.1f} s)" if times is not None else "")
+def _count(flags: Sequence[Any]) -> tuple[int, int]:
+    return sum(1 for x in flags if x is True), len(flags)
 
 
-def _mills(m: Any) -> str:
-    if m is None:
-        return "—"
-    return f"{'mills' if m >= MILLING_M else 'does not mill'} ({m:.2f})"
+def _share_ok(k: int, n: int) -> bool:
+    return n > 0 and k >= math.ceil(SHARE * n - 1e-9)
+
+
+def _ranks(xs: Sequence[float]) -> list[float]:
+    order = sorted(range(len(xs)), key=lambda i: xs[i])
+    ranks = [0.0] * len(xs)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and xs[order[j + 1]] == xs[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            ranks[order[k]] = 0.5 * (i + j) + 1.0
+        i = j + 1
+    return ranks
+
+
+def spearman(x: Sequence[float], y: Sequence[float]) -> float | None:
+    """Spearman's rank correlation (average ranks for ties); None with fewer than 3 pairs or
+    a constant series."""
+    pairs = [(a, b) for a, b in zip(x, y) if _num(a) and _num(b)]
+    if len(pairs) < 3:
+        return None
+    rx, ry = _ranks([a for a, _ in pairs]), _ranks([b for _, b in pairs])
+    mx, my = sum(rx) / len(rx), sum(ry) / len(ry)
+    sxy = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
+    sx = math.sqrt(sum((a - mx) ** 2 for a in rx))
+    sy = math.sqrt(sum((b - my) ** 2 for b in ry))
+    return None if sx == 0 or sy == 0 else sxy / (sx * sy)
+
+
+def _verdict(rows: Sequence[tuple[str, str, bool | None]]) -> str:
+    judged = [ok for _, _, ok in rows if ok is not None]
+    if not judged:
+        return "underdetermined by the paper"
+    return "**reproduced**" if all(judged) else "**not reproduced**"
 
 
 def _seeds(runs: Sequence[Mapping[str, Any]]) -> str:
@@ -98,185 +149,246 @@ def _seeds(runs: Sequence[Mapping[str, Any]]) -> str:
         return "no runs"
     if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
         return f"seeds {seeds[0]}–{seeds[-1]}"
-    return "seed" + ("s " if len(seeds) > 1 else " ") + ", ".join(str(s) for s in seeds)
+    return "seeds " + ", ".join(str(s) for s in seeds)
 
 
-# -- verdicts -------------------------------------------------------------------------------
-def fig5b_verdict(runs: Sequence[Mapping[str, Any]], backend: str) -> list[tuple[str, str, bool]]:
-    """(target, measured, met) for each of issue 12's Fig. 5b targets."""
+# -- Fig. 5b -----------------------------------------------------------------------------------
+def fig5b_criteria(runs: Sequence[Mapping[str, Any]]) -> list[tuple[str, str, bool | None]]:
+    """(criterion, measured, met) for one arm's runs; met None where nothing was measured."""
     n = len(runs)
-    need = math.ceil(0.8 * n)
-    traversed = sum(bool(r.get("traversed")) for r in runs)
-    m_during = _mean([r.get("m_group_during") for r in runs])
-    groups = [r.get("n_groups_max") for r in runs]
-    breaches = sum(int(r.get("agents_breached_wall") or 0) for r in runs)
-    share = _mean([r.get("autonomy_share_during") for r in runs])
-    rows = [
-        (f"traversed in ≥ {need}/{n}", f"{traversed}/{n}", traversed >= need),
-        ("m_group_during ≥ 0.4 (still milling while moved)", _f(m_during), m_during is not None and m_during >= MILLING_M),
-        ("n_groups_max = 1 (one group throughout)", ", ".join(_f(g, "d") for g in groups) or "—",
-         bool(groups) and all(g == 1 for g in groups)),
-        ("0 wall breaches", f"{breaches}", breaches == 0),
-        ("autonomy_share_during ≥ 0.5", _f(share), share is not None and share >= 0.5),
-    ]
-    if backend != "kinematic":
-        lost = [r.get("vehicles_lost") for r in runs]
-        rows.append(("vehicles_lost = 0", ", ".join(_f(v, "d") for v in lost), all(v == 0 for v in lost)))
+    rows: list[tuple[str, str, bool | None]] = []
+    k, _ = _count([r.get("traversed") for r in runs])
+    times = [r.get("traverse_after_engage_s") for r in runs if r.get("traversed")]
+    rows.append(("flown through the gap: N − 1 agents beyond the far face ≤ 180 s after engaging, in ≥ 80 % of the seeds (ours: the thresholds)",
+                 f"{k}/{n}, {_med_range(times, '.0f')} s after engaging", _share_ok(k, n)))
+    contacts = [int(r.get("wall_contact_agent_steps") or 0) for r in runs]
+    rows.append(("0 agent-steps inside a wall in every seed (ours: safety)", f"{sum(contacts)} in all", sum(contacts) == 0))
+    coh = [(r.get("largest_group_share") or 0.0) >= COHESION and r.get("n_groups_final") == 1 for r in runs]
+    k, _ = _count(coh)
+    rows.append((f"one swarm: largest group ≥ N − 1 in ≥ {COHESION:.0%} of the ticks to the traversal, one group at the end, in ≥ 80 % (ours)",
+                 f"{k}/{n} (share {_med_range([r.get('largest_group_share') for r in runs])})", _share_ok(k, n)))
+    for i, name in enumerate(RETENTION_NAMES):
+        flags = [(r.get("retention_met") or [None] * 4)[i] for r in runs]
+        measured = [x for x in flags if x is not None]
+        k = sum(1 for x in measured if x)
+        rows.append((f"interactions not significantly altered: {name}, in ≥ 80 % (ours: the thresholds)",
+                     f"{k}/{len(measured)}", None if not measured else _share_ok(k, len(measured))))
     return rows
 
 
-def _yesno(ok: bool) -> str:
-    return "met" if ok else "**not met**"
+def _retention_figures(runs: Sequence[Mapping[str, Any]]) -> str:
+    return (f"NN KS {_med_range([r.get('nn_ks_during') for r in runs])} (null q95 {_med_range([r.get('nn_ks_null_q95') for r in runs])}); "
+            f"NN ratio {_med_range([r.get('nn_median_ratio') for r in runs])}; local order Δ {_med_range([r.get('local_order_change') for r in runs], '+.3f')}; "
+            f"close encounters {_med_range([r.get('close_per_agent_min') for r in runs])} vs twin {_med_range([r.get('close_per_agent_min_twin') for r in runs])} per agent-min; "
+            f"zone KS {_med_range([r.get('zone_ks_during') for r in runs])} (null {_med_range([r.get('zone_ks_null_q95') for r in runs])})")
 
 
-# -- the page -------------------------------------------------------------------------------
-def render(claims: Mapping[str, Any]) -> str:
-    meta = claims["meta"]
-    backend = meta["backend"]
-    where = "kinematic backend (the model alone)" if backend == "kinematic" else (
-        f"sitl backend: {meta.get('n_vehicles', 16)} `{meta.get('model') or 'scenario-model'}` vehicles over MAVLink, "
-        f"speed factor {_f(meta.get('speed_factor'), 'g')}")
-    commit = f", commit {meta['commit']}" if meta.get("commit") else ""
-    out = [f"Measured on the {where}; `{meta.get('command', 'swarmgcs reproduce')}`, "
-           f"{meta.get('generated_utc', '?')}{commit} (load average {meta.get('load_average', '?')}).", ""]
-    out += _canyon_table(claims, backend)
-    out += _pulse_and_mill_table(claims, backend)
-    for section in ("tradeoff", "tradeoff_held"):
-        if section in claims:
-            out += _tradeoff_table(claims[section])
-    return "\n".join(out).rstrip() + "\n"
+def _autonomy(runs: Sequence[Mapping[str, Any]]) -> str:
+    bind = _median([r.get("bound_bind_fraction") for r in runs])
+    if bind is not None and bind > BIND_WITHHOLD:
+        return f"autonomy figures withheld (a bound binds in {bind:.0%} of the agent-ticks)"
+    return (f"bound binds {_f(bind, '.0%')}; turn_agreement {_med_range([r.get('turn_agreement') for r in runs])}; "
+            f"intrusion {_med_range([r.get('intrusion_median') for r in runs])}; autonomy_share_during "
+            f"{_med_range([r.get('autonomy_share_during') for r in runs])}")
 
 
-def _canyon_table(claims: Mapping[str, Any], backend: str) -> list[str]:
-    out: list[str] = []
-    rows: list[str] = []
-    if "fig5a" in claims:
-        runs = claims["fig5a"]["runs"]
-        rows.append(f"| Fig. 5a: the autonomous swarm in cohesive flight (α = 0, `canyon.toml`, Δr_o = 6) does not "
-                    f"traverse | traversed in {_traversed(runs)}, {_seeds(runs)} | "
-                    f"{'agrees' if sum(bool(r.get('traversed')) for r in runs) <= len(runs) // 5 else 'contradicts the paper'} |")
-    if "fig5_parallel" in claims:
-        runs = claims["fig5_parallel"]["runs"]
-        rows.append(f"| the same cohesive swarm guided (α = 5, K = I, B = 0.5 I, u_max = {_f(claims['fig5_parallel'].get('u_max'), 'g')}) "
-                    f"traverses (not the paper's Fig. 5b, which was milling) | traversed in {_traversed(runs)}, {_seeds(runs)}; "
-                    f"wall breaches {sum(int(r.get('agents_breached_wall') or 0) for r in runs)}; n_groups_max "
-                    f"{max((r.get('n_groups_max') or 0) for r in runs)}; autonomy_share_during {_range([r.get('autonomy_share_during') for r in runs])} | "
-                    f"{'agrees' if sum(bool(r.get('traversed')) for r in runs) >= 0.8 * len(runs) else 'contradicts the paper'} |")
-    if "fig5b" in claims:
-        runs = claims["fig5b"]["runs"]
-        verdict = fig5b_verdict(runs, backend)
-        met = all(ok for _, _, ok in verdict)
-        detail = "; ".join(f"{target}: {measured} ({_yesno(ok)})" for target, measured, ok in verdict)
-        rows.append(f"| Fig. 5b: the *milling* swarm guided through the gap with α = 5, K = I, B = 0.5 I "
-                    f"(`canyon_milling.toml`, u_max = {_f(claims['fig5b'].get('u_max'), 'g')}, nudges "
-                    f"{_f(claims['fig5b'].get('nudge_on_s'), 'g')} s on / {_f(claims['fig5b'].get('nudge_off_s'), 'g')} s off), "
-                    f"the swarm keeping its own behaviour | {_seeds(runs)}: {detail}; m_group before "
-                    f"{_range([r.get('m_group_before') for r in runs])}, after {_range([r.get('m_group_after') for r in runs])}; "
-                    f"nn_ks_during {_range([r.get('nn_ks_during') for r in runs])} | "
-                    f"{'agrees' if met else 'contradicts the paper: not every target met'} |")
-    if "fig5b_alpha0" in claims:
-        rows.append(_control_row("control: the same mill with α = 0 does not traverse", claims["fig5b_alpha0"]["runs"], "",
-                                 "as expected", "a mill left alone got through"))
-    if "fig5b_on_track" in claims:
-        ahead = _f(claims["fig5b_on_track"].get("wall_ahead_m"), ".0f", " m")
-        rows.append(_control_row("control: α = 0 with the gap on the swarm's track (`canyon_milling_on_track.toml`)",
-                                 claims["fig5b_on_track"]["runs"], f" (the wall is {ahead} ahead)",
-                                 "a mill stays where it is: the gap on its track does not help",
-                                 "some mills drift through on their own"))
-    if rows:
-        out += ["| claim (paper, Fig. 5) | measured here | verdict |", "|---|---|---|", *rows, ""]
+def _orientation(runs: Sequence[Mapping[str, Any]]) -> str:
+    return (f"m before {_med_range([r.get('m_group_before') for r in runs])}, during {_med_range([r.get('m_group_during') for r in runs])}, "
+            f"after {_med_range([r.get('m_group_after') for r in runs])}; p during {_med_range([r.get('p_group_during') for r in runs])}")
+
+
+ARM_TITLES = {"shipped": "as shipped (`canyon_milling.toml`)", "paper_literal": "paper-literal (raw sums of eqs. 1–4, eq. 9 unbounded)",
+              "B0": "B = 0", "centroid_damping": "damper on the centroid's velocity", "gate_repulsion": "influence off in the repulsion zone"}
+
+
+def _fig5b_section(f5: Mapping[str, Any]) -> list[str]:
+    out = ["### Fig. 5b: the milling swarm through the gap", "",
+           "> Paper: the supervisor manipulates the swarm *during milling*, alters its aggregate orientation and flies it "
+           "through the gap, while agent-agent interactions at the microscopic level are not significantly altered.", ""]
+    arms = f5.get("arms", {})
+    for arm, runs in arms.items():
+        rows = fig5b_criteria(runs)
+        out += [f"**{ARM_TITLES.get(arm, arm)}**, {_seeds(runs)}: {_verdict(rows)}", "",
+                "| criterion | measured | met |", "|---|---|---|"]
+        out += [f"| {c} | {m} | {'yes' if ok else '—' if ok is None else '**no**'} |" for c, m, ok in rows]
+        out += [f"| aggregate orientation (reported, not judged) | {_orientation(runs)} | |",
+                f"| retention figures | {_retention_figures(runs)} | |",
+                f"| autonomy (emergent, not a setting) | {_autonomy(runs)} | |", ""]
+    controls = f5.get("controls", {})
+    if "alpha0" in controls:
+        runs = controls["alpha0"]
+        k, n = _count([r.get("traversed") for r in runs])
+        out += [f"Control, the same operator with α = 0 ({_seeds(runs)}): traversed {k}/{n} — "
+                f"{'as expected: the operator alone does not fly it through' if k == 0 else '**the mill gets through without influence: the task does not test the influence**'}.", ""]
+    if "centred" in controls:
+        runs = controls["centred"]
+        k, n = _count([r.get("traversed") for r in runs])
+        moved = [None if not r.get("centroid_start_ned") or not r.get("centroid_end_ned") else r["centroid_end_ned"][0] - r["centroid_start_ned"][0]
+                 for r in runs]
+        out += [f"What the mill does alone, settled about 10 m before the gap and centred on it (`canyon_milling_centred.toml`, "
+                f"{_seeds(runs)}): traversed {k}/{n}; its centroid moved {_med_range(moved, '+.1f')} m north; "
+                f"m {_med_range([r.get('m_group_mean') for r in runs])}.", ""]
     return out
 
 
-def _control_row(claim: str, runs: Sequence[Mapping[str, Any]], where: str, none_through: str, some_through: str) -> str:
-    moved = _mean([_north_moved(r) for r in runs])
-    verdict = some_through if any(r.get("traversed") for r in runs) else none_through
-    return (f"| {claim} | traversed in {_traversed(runs)}, {_seeds(runs)}; the centroid moved {_f(moved, '+.1f', ' m')} "
-            f"north on average{where}; m_group {_range([r.get('m_group_before') for r in runs])} | {verdict} |")
+# -- the alpha curve ---------------------------------------------------------------------------
+def alpha_rows(curve: Mapping[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """Per arm, per alpha: the medians the curve is drawn from."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for row in curve.get("rows", []):
+        runs = row["runs"]
+        k, n = _count([r.get("traversed") for r in runs])
+        out.setdefault(row["arm"], []).append({
+            "alpha": row["alpha"], "goal_speed_m_s": _median([r.get("goal_speed_m_s") for r in runs]),
+            "turn_agreement": _median([r.get("turn_agreement") for r in runs]),
+            "intrusion": _median([r.get("intrusion_median") for r in runs]),
+            "nn_ks": _median([r.get("nn_ks_during") for r in runs]), "nn_ratio": _median([r.get("nn_median_ratio") for r in runs]),
+            "bind": _median([r.get("bound_bind_fraction") for r in runs]), "traversed": k, "runs": n,
+            "contacts": sum(int(r.get("wall_contact_agent_steps") or 0) for r in runs)})
+    return out
 
 
-def _north_moved(run: Mapping[str, Any]) -> float | None:
-    a, b = run.get("centroid_start_ned"), run.get("centroid_end_ned")
-    return None if not a or not b else float(b[0] - a[0])
+def _alpha_section(curve: Mapping[str, Any]) -> list[str]:
+    out = ["### The α curve", "", "> Paper: the influence grows with α (the gain of eq. 9).", "",
+           f"`{curve.get('scenario')}`: the canyon operator holds its planes where the centroid and the gap put them, whatever α is. "
+           "Goal speed: how fast the centroid closes on the gap's far side from engagement to traversal (or 180 s). "
+           "Medians over the seeds; the x-axis of the figure is the emergent turn_agreement, not α.", "",
+           "| arm | α | goal speed (m/s) | turn_agreement | intrusion | NN KS | NN ratio | bound binds | traversed | wall contacts |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    verdicts = []
+    for arm, rows in alpha_rows(curve).items():
+        for r in rows:
+            out.append(f"| {arm} | {r['alpha']:g} | {_f(r['goal_speed_m_s'])} | {_f(r['turn_agreement'])} | {_f(r['intrusion'])} | "
+                       f"{_f(r['nn_ks'])} | {_f(r['nn_ratio'])} | {_f(r['bind'], '.0%')} | {r['traversed']}/{r['runs']} | {r['contacts']} |")
+        rho = spearman([r["alpha"] for r in rows], [r["goal_speed_m_s"] for r in rows])
+        verdicts.append(f"{arm}: Spearman ρ(α, goal speed) = {_f(rho)} → "
+                        f"{'**reproduced**' if rho is not None and rho >= ALPHA_RHO else '**not reproduced**'} (ours: ρ ≥ {ALPHA_RHO:g})")
+    return out + ["", *[f"- {v}" for v in verdicts], ""]
 
 
-def _pulse_and_mill_table(claims: Mapping[str, Any], backend: str) -> list[str]:
-    rows: list[str] = []
+# -- Fig. 7 ------------------------------------------------------------------------------------
+def fig7_criteria(runs: Sequence[Mapping[str, Any]], target_deg: float) -> dict[str, int]:
+    """How many runs meet each of Fig. 7's criteria under a push toward target_deg, and both."""
+    def near(r: Mapping[str, Any]) -> bool:
+        c = r.get("yaw_circular_mean_deg")
+        return _num(c) and abs(((c - target_deg + 180.0) % 360.0) - 180.0) <= YAW_TARGET_DEG
+
+    def yaw(r: Mapping[str, Any]) -> bool:
+        a = r.get("yaw_arithmetic_mean_deg")
+        return (near(r) and (r.get("yaw_resultant") or 0.0) >= YAW_RESULTANT and _num(a)
+                and a * math.copysign(1.0, target_deg) >= YAW_ARITH_DEG)
+
+    def bank(r: Mapping[str, Any]) -> bool:
+        ks = r.get("bank_ks_during")
+        return _num(ks) and ks <= BANK_KS
+
+    return {"yaw": sum(yaw(r) for r in runs), "bank": sum(bank(r) for r in runs),
+            "both": sum(yaw(r) and bank(r) for r in runs), "runs": len(runs)}
+
+
+def _fig7_section(f7: Mapping[str, Any]) -> list[str]:
+    out = ["### Fig. 7: the average yaw departs, roll stays alike", "",
+           "> Paper: without influence the swarm's average yaw hovers around zero; under influence it departs, while roll "
+           "and pitch remain nearly identical.", ""]
+    rows = f7.get("rows", [])
+    if rows:
+        auto = [r for r in rows[0]["runs"]]
+        ok_auto = [abs(r.get("auto_arithmetic_mean_deg") or 99) <= YAW_AUTO_DEG and (r.get("auto_resultant") or 1) <= YAW_AUTO_RESULTANT
+                   for r in auto]
+        k, n = _count(ok_auto)
+        out += [f"Autonomous mill (the α = 0 twins, settled run; {_seeds(auto)}): arithmetic mean yaw "
+                f"{_med_range([r.get('auto_arithmetic_mean_deg') for r in auto], '+.1f')}°, resultant "
+                f"{_med_range([r.get('auto_resultant') for r in auto])}: |mean| ≤ {YAW_AUTO_DEG:g}° and resultant ≤ "
+                f"{YAW_AUTO_RESULTANT:g} in {k}/{n} (ours) → {'**reproduced**' if _share_ok(k, n) else '**not reproduced**'}.", "",
+                "Sustained push (25 s, plane riding ahead of the centroid, every agent beyond the stroke gets |α·u| = push), "
+                "window from 5 s into the push to its end, against the twin's same ticks:", "",
+                "| toward | push α·u | circular mean yaw | resultant (twin) | arithmetic mean | bank KS | m (twin) | NN ratio | yaw met | bank met | both |",
+                "|---|---|---|---|---|---|---|---|---|---|---|"]
+        best: dict[str, int] = {}
+        for row in rows:
+            target = 90.0 if row["sign"] == "east" else -90.0
+            runs = row["runs"]
+            c = fig7_criteria(runs, target)
+            best[row["sign"]] = max(best.get(row["sign"], 0), c["both"])
+            out.append(f"| {target:+.0f}° | {row['push']:g} | {_med_range([r.get('yaw_circular_mean_deg') for r in runs], '+.0f')} | "
+                       f"{_med_range([r.get('yaw_resultant') for r in runs])} ({_f(_median([r.get('yaw_resultant_twin') for r in runs]))}) | "
+                       f"{_med_range([r.get('yaw_arithmetic_mean_deg') for r in runs], '+.0f')} | {_med_range([r.get('bank_ks_during') for r in runs])} | "
+                       f"{_f(_median([r.get('m_group_window') for r in runs]))} ({_f(_median([r.get('m_group_window_twin') for r in runs]))}) | "
+                       f"{_f(_median([r.get('nn_median_ratio') for r in runs]))} | {c['yaw']}/{c['runs']} | {c['bank']}/{c['runs']} | {c['both']}/{c['runs']} |")
+        n = len(rows[0]["runs"])
+        joint = all(_share_ok(v, n) for v in best.values()) and len(best) == 2
+        out += ["", f"Joint claim (yaw departs toward the target, both signs, *and* bank KS ≤ {BANK_KS:g} in the same runs, in ≥ 80 %; "
+                f"ours: the thresholds): {'**reproduced**' if joint else '**not reproduced**'} — the table is the measured frontier: "
+                "the push that turns the average yaw is the push that stops the circulation.", ""]
+    if f7.get("sitl"):
+        runs = f7["sitl"]
+        ok = [all(_num(r.get(f"{ax}_ks_during")) and r[f"{ax}_ks_during"] <= ATTITUDE_KS and _num(r.get(f"{ax}_mean_delta_deg"))
+                  and abs(r[f"{ax}_mean_delta_deg"]) <= ATTITUDE_DELTA_DEG for ax in ("roll", "pitch")) for r in runs]
+        k, n = _count(ok)
+        out += [f"Over MAVLink ({_seeds(runs)}): roll KS {_med_range([r.get('roll_ks_during') for r in runs])}, Δ mean "
+                f"{_med_range([r.get('roll_mean_delta_deg') for r in runs], '+.1f')}°; pitch KS {_med_range([r.get('pitch_ks_during') for r in runs])}, "
+                f"Δ mean {_med_range([r.get('pitch_mean_delta_deg') for r in runs], '+.1f')}°; yaw resultant {_med_range([r.get('yaw_resultant') for r in runs])}; "
+                f"KS ≤ {ATTITUDE_KS:g} and |Δ| ≤ {ATTITUDE_DELTA_DEG:g}° in {k}/{n} → {'**reproduced**' if k == n and n >= 3 else '**not reproduced**'}.", ""]
+    return out
+
+
+# -- walls, Fig. 4 / 5a --------------------------------------------------------------------------
+def _walls_section(w: Mapping[str, Any]) -> list[str]:
+    rows = w.get("rows", [])
+    total = sum(sum(r["contact_agent_steps"]) for r in rows)
+    runs = sum(r["runs"] for r in rows)
+    out = ["### Walls no agent enters", "",
+           f"A milling group pulled at a wall by a plane held beyond it (`walls.toml`), {_seeds([{'seed': s} for s in w.get('seeds', [])])}, "
+           f"{_f(rows[0].get('duration_s') if rows else None, '.0f')} s each: {runs} trials, {total} agent-steps inside a solid → "
+           f"{'**0 in every trial**' if total == 0 else '**agents entered walls**'}.", "",
+           "| geometry | law | α | agent-steps inside | closest pair (m) |", "|---|---|---|---|---|"]
+    out += [f"| {r['geometry']} | {r['law']} | {r['alpha']:g} | {sum(r['contact_agent_steps'])} | {_f(r.get('min_separation_m'))} |" for r in rows]
+    return [*out, ""]
+
+
+def _fig45_section(claims: Mapping[str, Any]) -> list[str]:
+    out: list[str] = []
     if "fig4" in claims:
         f4 = claims["fig4"]
         resp = "; ".join(f"pulse {a:+g} m: centroid {d:+.1f} m" for a, d in f4["pulses"])
         resp0 = ", ".join(f"{d:+.1f} m" for _, d in f4["pulses_alpha0"])
         signs = all((d > 0) == (a > 0) for a, d in f4["pulses"])
         bigger = sum(abs(d) for _, d in f4["pulses"]) > 2 * sum(abs(d) for _, d in f4["pulses_alpha0"])
-        g = f4["guided"]
-        rows.append(f"| Fig. 4: a pulse along one axis moves the centroid along that axis, in its direction (α = 5, "
-                    f"`pulse.toml`, u_max = {_f(f4.get('u_max'), 'g')}, plane held where the pulse put it) | {resp} "
-                    f"(α = 0: {resp0}); autonomy_share_during {_f(g.get('autonomy_share_during'))}; m_group before "
-                    f"{_f(g.get('m_group_before'))}, during {_f(g.get('m_group_during'))}, after {_f(g.get('m_group_after'))} | "
-                    f"{'agrees' if signs and bigger else 'contradicts the paper'} |")
-    if "milling" in claims:
-        mg = claims["milling"]
-        g, a = mg["guided"], mg["autonomous"]
-        rows.append(f"| influence without destroying the swarm: the guided mill (`milling_guided.toml`, α = 5, "
-                    f"u_max = {_f(mg.get('u_max'), 'g')}) | before {_mills(g.get('m_group_before'))}, during "
-                    f"{_mills(g.get('m_group_during'))}, after {_mills(g.get('m_group_after'))} (autonomous mill: "
-                    f"{_mills(a.get('m_group_before'))}); n_groups_max {_f(g.get('n_groups_max'), 'd')} (measured every tick, "
-                    f"link radius r_a); autonomy_share_during {_f(g.get('autonomy_share_during'))}; nn_ks_during "
-                    f"{_f(g.get('nn_ks_during'))}; local order before {_f(g.get('local_order_before'))}, during "
-                    f"{_f(g.get('local_order_during'))} | "
-                    f"{'agrees' if (g.get('m_group_during') or 0) >= MILLING_M and (g.get('m_group_after') or 0) >= MILLING_M and g.get('n_groups_max') == 1 else 'contradicts the paper'} |")
-    if "fig7" in claims:
-        f7 = claims["fig7"]
-        auto, windows = f7["yaw_autonomous"], f7["yaw_pulses"]
-        departs = all(_departs(w) for w in windows)
-        parts = "; ".join(f"pulse toward {w['heading_deg']:+.0f}°: arithmetic mean {_f(w['guided_arith_deg'], '+.0f', '°')} "
-                          f"(autonomous, same window: {_f(w['autonomous_arith_deg'], '+.0f', '°')})" for w in windows)
-        rows.append(f"| Fig. 7: a mill's average yaw hovers around zero, and departs toward a heading under influence "
-                    f"(`milling.toml` beside `milling_guided.toml`) | autonomous mill: arithmetic mean of yaw in (−180°, 180°] "
-                    f"{_f(auto['arith_mean_deg'], '+.1f', '°')} ± {_f(auto['arith_sd_deg'], '.1f', '°')} over time (the circular "
-                    f"mean wanders: resultant length {_f(auto['resultant_mean'])}); {parts} | "
-                    f"{'agrees' if departs and abs(auto['arith_mean_deg']) < YAW_DEPART_DEG else 'contradicts the paper'} |")
-        if f7.get("attitude"):
-            att = f7["attitude"]
-            ok = all(att[f"{ax}_ks"] is not None and att[f"{ax}_ks"] <= ATTITUDE_KS_PASS for ax in ("roll", "pitch"))
-            rows.append(f"| Fig. 7: roll and pitch nearly identical with and without influence (ATTITUDE; pass: KS ≤ "
-                        f"{ATTITUDE_KS_PASS:g} for both) | roll {_f(att['roll_mean_auto'], '+.1f', '°')} ± {_f(att['roll_sd_auto'], '.1f', '°')} "
-                        f"autonomous vs {_f(att['roll_mean_guided'], '+.1f', '°')} ± {_f(att['roll_sd_guided'], '.1f', '°')} guided "
-                        f"(KS {_f(att['roll_ks'])}); pitch {_f(att['pitch_mean_auto'], '+.1f', '°')} ± {_f(att['pitch_sd_auto'], '.1f', '°')} vs "
-                        f"{_f(att['pitch_mean_guided'], '+.1f', '°')} ± {_f(att['pitch_sd_guided'], '.1f', '°')} (KS {_f(att['pitch_ks'])}) | "
-                        f"{'agrees' if ok else 'contradicts the paper'} |")
-        else:
-            rows.append("| Fig. 7: roll and pitch nearly identical with and without influence | the kinematic model has no "
-                        "attitude: see the sitl block (ATTITUDE telemetry) | — |")
-    if not rows:
-        return []
-    return ["| claim (paper, Figs. 4, 6, 7) | measured here | verdict |", "|---|---|---|", *rows, ""]
+        out += ["### Fig. 4: pulses", "", "> Paper: a pulse of the plane along one axis moves the centroid along that axis.", "",
+                f"`pulse.toml`, α = 5: {resp} (α = 0 twin: {resp0}) → "
+                f"{'**reproduced**' if signs and bigger else '**not reproduced**'} (ours: every pulse's sign, and twice the twin's motion).", ""]
+    if "fig5a" in claims:
+        runs = claims["fig5a"]["runs"]
+        k, n = _count([r.get("traversed") for r in runs])
+        out += ["### Fig. 5a: the autonomous swarm", "", "> Paper: the autonomous swarm (α = 0) does not pass the gap.", "",
+                f"`canyon.toml` at α = 0, {_seeds(runs)}: traversed {k}/{n} → {'**reproduced**' if k <= n // 5 else '**not reproduced**'} (ours: ≤ 20 %).", ""]
+    if "fig5_parallel" in claims:
+        runs = claims["fig5_parallel"]["runs"]
+        k, n = _count([r.get("traversed") for r in runs])
+        out += [f"The same cohesive swarm guided (α = 5; not the paper's Fig. 5b, which was milling): traversed {k}/{n}.", ""]
+    return out
 
 
-def _departs(window: Mapping[str, Any]) -> bool:
-    g = window.get("guided_arith_deg")
-    return g is not None and (g > 0) == (window["heading_deg"] > 0) and abs(g) >= YAW_DEPART_DEG
-
-
-def _tradeoff_table(tradeoff: Mapping[str, Any]) -> list[str]:
-    rows = sorted(tradeoff["rows"], key=lambda r: (r.get("influence.u_max") or 0.0, r.get("influence.alpha") or 0.0))
-    extra = [k for k in (rows[0] if rows else {}) if "." in k and k not in ("influence.alpha", "influence.u_max")]
-    fixed = "".join(f", `{k} = {v}`" for k, v in (tradeoff.get("fixed") or {}).items())
-    failed = f", {tradeoff['failed']} failed" if tradeoff.get("failed") else ""
-    out = [f"The α trade-off (`{tradeoff['sweep']}`: `{tradeoff['scenario']}`{fixed}, {rows[0]['n_seeds'] if rows else 0} seeds per "
-           f"point{failed}; figure `{tradeoff['figure']}`). u_max = 0 is eq. 7 as printed; autonomy at α = 0 is 1 by definition, "
-           "and its m_group is the settled mill's:", "",
-           "| α | u_max | " + "".join(f"{k} | " for k in extra) + "traverse rate | mean traverse time | autonomy_share_during | "
-           "m_group_during | nn_ks_during | wall breaches | n_groups_max |",
-           "|---|---|" + "---|" * len(extra) + "---|---|---|---|---|---|---|"]
-    for r in rows:
-        out.append(f"| {_f(r.get('influence.alpha'), 'g')} | {_f(r.get('influence.u_max'), 'g')} | "
-                   + "".join(f"{r.get(k)} | " for k in extra)
-                   + f"{_f(r.get('traverse_rate'), '.0%')} | {_f(r.get('traverse_time_s_mean'), '.1f', ' s')} | "
-                   f"{_f(r.get('autonomy_share_during_mean'))} ± {_f(r.get('autonomy_share_during_sd'))} | "
-                   f"{_f(r.get('m_group_during_mean'))} ± {_f(r.get('m_group_during_sd'))} | "
-                   f"{_f(r.get('nn_ks_during_mean'))} | {_f(r.get('wall_breaches_total'), 'd')} | {_f(r.get('n_groups_max'), 'd')} |")
-    return [*out, ""]
+# -- the page -------------------------------------------------------------------------------------
+def render(claims: Mapping[str, Any]) -> str:
+    meta = claims["meta"]
+    backend = meta["backend"]
+    where = "kinematic backend (the model alone)" if backend == "kinematic" else (
+        f"sitl backend: `{meta.get('model') or 'scenario-model'}` vehicles over MAVLink, speed factor {_f(meta.get('speed_factor'), 'g')}")
+    out = [f"Measured on the {where}; `{meta.get('command', 'swarmgcs reproduce')}`, {meta.get('generated_utc', '?')}, "
+           f"commit {meta.get('commit') or '?'} (load average {meta.get('load_average', '?')}; wall time {_f(meta.get('wall_time_s'), '.0f', ' s')}).", ""]
+    stamps = []
+    out += _fig45_section(claims)
+    for key, fn in (("walls", _walls_section), ("fig5b", _fig5b_section), ("alpha_curve", _alpha_section), ("fig7", _fig7_section)):
+        if key in claims:
+            out += fn(claims[key])
+            st = claims[key].get("stamp")
+            if st:
+                stamps.append(f"{key}: commit {st.get('commit')}, code {str(st.get('code_hash'))[:12]}, scenarios {st.get('config_hash')}, "
+                              f"version {st.get('version')}, {_f(st.get('wall_time_s'), '.0f', ' s')}")
+    if stamps:
+        out += ["Computed at: " + "; ".join(stamps) + ".", ""]
+    return "\n".join(out).rstrip() + "\n"
 
 
 def embed_in_doc(doc: Path, claims: Mapping[str, Any]) -> None:

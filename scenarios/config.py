@@ -93,15 +93,15 @@ SCHEMA: dict[str, Key] = {
     "environment.geofence_max_ned": Key("optional_vec3", None, "geofence box upper corner [n, e, d] (m)"),
     "environment.walls": Key("walls", [], "walls across the path: tables with north_m, thickness_m, gap_east_min_m, gap_east_max_m"),
     "environment.min_separation_m": Key("float", 0.5, "closer than this to another agent is a safety event (m)", _nonneg, ">= 0"),
-    "environment.wall_margin_m": Key("float", 1.0, "a wall is a repulsion neighbour within this margin plus the turn's clearance R(1 − sin β) (m; docs/swarm.md)", _nonneg, ">= 0"),
+    "environment.wall_margin_m": Key("float", 1.0, "an obstacle is a repulsion neighbour within this margin plus R·cos β, what a full-rate turn of radius R still closes on it (m; docs/swarm.md)", _nonneg, ">= 0"),
     # influence (seed eqs. 5-7)
     "influence.alpha": Key("float", 0.0, "gain α: how much control is taken from the swarm", _nonneg, ">= 0"),
     "influence.K": Key("matrix3", [1.0, 1.0, 1.0], "stiffness K (1/m): 3-list = diagonal, or 3x3"),
     "influence.B": Key("matrix3", [0.5, 0.5, 0.5], "damping B (s/m): 3-list = diagonal, or 3x3"),
     "influence.u_max": Key("optional_float", None, "our addition, not the paper's: largest norm of α·u_i per agent (units of d_i); unset or 0: no limit (eq. 7 as printed)", _nonneg, ">= 0"),
     "influence.sign": Key("str", "restoring", "sign of eq. 7: restoring (-, default) or literal (+, as printed)", choices=("restoring", "literal")),
-    "influence.stroke_m": Key("optional_float", None, "our bound, not the paper's: the spring's stroke l (m); f_K = l·tanh(n·(x_i − x_c)/l); unset or 0: linear (eq. 7 as printed)", _nonneg, ">= 0"),
-    "influence.stroke_speed_m_s": Key("optional_float", None, "our bound, not the paper's: the damper's stroke speed v_s (m/s); f_B = v_s·tanh(n·Δv/v_s); unset or 0: linear", _nonneg, ">= 0"),
+    "influence.stroke_m": Key("optional_float", 3.0, "our bound, not the paper's: the spring's stroke l (m); f_K = l·tanh(n·(x_i − x_c)/l); 0: linear (eq. 7 as printed); default chosen on seeds 101-110 (docs/maths.md)", _nonneg, ">= 0"),
+    "influence.stroke_speed_m_s": Key("optional_float", 3.0, "our bound, not the paper's: the damper's stroke speed v_s (m/s); f_B = v_s·tanh(n·Δv/v_s); 0: linear; default: the swarm's speed", _nonneg, ">= 0"),
     "influence.damping_on": Key("str", "agent", "the damper compares each agent's velocity with the plane's (agent, eq. 7) or the swarm's mean velocity (centroid: a uniform damper)", choices=("agent", "centroid")),
     "influence.gate_repulsion": Key("bool", False, "no influence on an agent with a neighbour in its zone of repulsion (Couzin's repulsion priority kept under influence)"),
     # world reference (sitl backend: where world NED's origin is on Earth)

@@ -4,13 +4,20 @@ Experiments (``--only`` picks some; all by default on the kinematic backend):
 
 - ``fig4``: ``pulse.toml`` at α = 5 and α = 0 — pulses against the centroid along the pulse axis;
 - ``fig5``: ``canyon.toml`` (cohesive flight) at α = 0 and α = 5 over ``--seeds`` seeds;
-- ``fig5b``: ``canyon_milling.toml`` (the milling swarm, as the paper flew Fig. 5b) at α = 5 and
-  α = 0, and ``canyon_milling_on_track.toml`` (α = 0, gap on the track), over ``--seeds`` seeds;
-- ``fig7``: ``milling.toml`` beside ``milling_guided.toml`` — Fig. 6's influence against the
-  centroid, Fig. 7's average yaw (circular and arithmetic mean), and on the sitl backend the
-  vehicles' roll and pitch from ATTITUDE;
-- ``tradeoff`` (kinematic only): the sweeps ``scenarios/sweeps/alpha_tradeoff.toml`` (the
-  canyon operator nudging) and ``alpha_tradeoff_held.toml`` (holding its planes throughout).
+- ``walls`` (kinematic only): ``walls.toml``'s trials, every geometry x law x alpha of
+  ``scenarios.experiments`` over the seeds, 300 s each: agent-steps inside a solid;
+- ``fig5b``: ``canyon_milling.toml`` (the milling swarm and the watching shepherd) in each arm
+  of ``FIG5B_ARMS`` and its controls (the same operator at α = 0; a mill settled before the gap,
+  ``canyon_milling_centred.toml``), each run against its α = 0 twin;
+- ``alpha`` (kinematic only): the α curve, ``canyon_milling_canyon_op.toml`` (the holding canyon
+  operator) over ``ALPHAS`` in each arm of ``ALPHA_ARMS``;
+- ``fig7``: ``milling.toml`` and ``milling_guided.toml`` (figures), and the sustained push
+  toward +90 and -90 deg over ``FIG7_PUSHES``, judged against the twins (the frontier); on the
+  sitl backend the vehicles' ATTITUDE roll and pitch in ``milling_guided.toml`` as shipped.
+
+Seeds: 1-10 report (``--quick``: 1-3); ``--tuning-seeds`` runs 101-110, where parameters are
+chosen. Every section of claims.json is stamped with the commit, code hash, scenario files'
+hash and package version it was computed at.
 
 Each experiment writes its section of ``DIR/claims.json`` (sections of earlier runs in DIR are
 kept), then ``DIR/claims.md`` is rendered from the whole file (``scenarios.claims``);
@@ -37,17 +44,20 @@ from gcs.extras import require
 from gcs.resources import data_path
 
 SCENARIOS = data_path("scenarios")  # the shipped scenario files (package data)
-EXPERIMENTS = ("fig4", "fig5", "fig5b", "fig7", "tradeoff")
-SWEEPS = {"tradeoff": SCENARIOS / "sweeps" / "alpha_tradeoff.toml",  # section of claims.json -> sweep file
-          "tradeoff_held": SCENARIOS / "sweeps" / "alpha_tradeoff_held.toml"}
+EXPERIMENTS = ("fig4", "fig5", "walls", "fig5b", "alpha", "fig7")
+KINEMATIC_ONLY = ("walls", "alpha")
+REPORT_SEED, TUNING_SEED = 1, 101  # parameters are picked on 101-110 and reported on 1-10 (issue 18)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="where runs, figures and claims go")
     parser.add_argument("--backend", choices=("kinematic", "sitl"), default="kinematic")
     parser.add_argument("--seeds", type=int, help="seeds for the canyon runs (default: 10 kinematic, 1 sitl)")
+    parser.add_argument("--quick", action="store_true", help="3 seeds per arm instead of 10 (every claim, kinematic: minutes)")
+    parser.add_argument("--tuning-seeds", action="store_true",
+                        help=f"seeds from {TUNING_SEED} (where parameters are chosen) instead of from {REPORT_SEED} (where they are reported)")
     parser.add_argument("--only", help=f"comma-separated experiments to run, of {', '.join(EXPERIMENTS)} (default: all; "
-                                       "sitl: all but tradeoff)")
+                                       "sitl: all but walls and alpha)")
     parser.add_argument("--workers", type=int, default=2, help="kinematic: worker processes for the multi-seed runs and the sweep")
     parser.add_argument("--speed-factor", type=float, default=None,
                         help="sitl backend: simulated time runs up to this many times faster than real time "
@@ -165,6 +175,20 @@ def _commit() -> str | None:
     return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
 
 
+def _stamp() -> dict[str, Any]:
+    """What a claims block was computed at: the commit, the code's and the shipped scenario
+    files' hash and the package version (scenarios.twin)."""
+    import hashlib
+
+    from scenarios.twin import code_hash, package_version
+
+    h = hashlib.sha256()
+    for path in sorted(SCENARIOS.rglob("*.toml")):
+        h.update(path.relative_to(SCENARIOS).as_posix().encode())
+        h.update(path.read_bytes())
+    return {"commit": _commit(), "code_hash": code_hash(), "config_hash": h.hexdigest()[:16], "version": package_version()}
+
+
 def _load_average() -> str:
     try:
         return ", ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -182,24 +206,30 @@ def _reproduce(args: argparse.Namespace) -> int:
     if claims.get("meta", {}).get("backend") not in (None, args.backend):
         print(f"swarmgcs reproduce: {out} holds a {claims['meta']['backend']} reproduction; use another --out", file=sys.stderr)
         return 2
-    default = [e for e in EXPERIMENTS if args.backend == "kinematic" or e != "tradeoff"]
+    default = [e for e in EXPERIMENTS if args.backend == "kinematic" or e not in KINEMATIC_ONLY]
     only = default if not args.only else [e.strip() for e in args.only.split(",") if e.strip()]
     unknown = [e for e in only if e not in EXPERIMENTS]
     if unknown:
         print(f"swarmgcs reproduce: --only: unknown experiment {unknown[0]!r}; experiments: {', '.join(EXPERIMENTS)}", file=sys.stderr)
         return 2
-    if args.backend != "kinematic" and "tradeoff" in only:
-        print("swarmgcs reproduce: --only: the tradeoff sweep runs on the kinematic backend only", file=sys.stderr)
+    if args.backend != "kinematic" and set(only) & set(KINEMATIC_ONLY):
+        print(f"swarmgcs reproduce: --only: {', '.join(KINEMATIC_ONLY)} run on the kinematic backend only", file=sys.stderr)
         return 2
-    n_seeds = args.seeds or (10 if args.backend == "kinematic" else 1)
-    seeds = list(range(1, n_seeds + 1))
+    n_seeds = args.seeds or (3 if args.quick else 10 if args.backend == "kinematic" else 1)
+    first = TUNING_SEED if args.tuning_seeds else REPORT_SEED
+    seeds = list(range(first, first + n_seeds))
     print(f"reproduce: backend {args.backend}, results in {out}/", flush=True)
     if not args.claims_only:
         started = time.process_time(), time.monotonic()
         runner = _Runner(args)
-        steps = {"fig4": _fig4, "fig5": _fig5, "fig5b": _fig5b, "fig7": _fig7, "tradeoff": _tradeoff}
+        steps = {"fig4": _fig4, "fig5": _fig5, "walls": _walls, "fig5b": _fig5b, "alpha": _alpha, "fig7": _fig7}
+        stamp = _stamp()
         for name in only:
-            claims.update(steps[name](runner, out, seeds))
+            t0 = time.monotonic()
+            sections = steps[name](runner, out, seeds)
+            for section in sections.values():
+                section["stamp"] = {**stamp, "seeds": seeds, "wall_time_s": round(time.monotonic() - t0, 1)}
+            claims.update(sections)
             claims["meta"] = _meta(args, seeds, claims.get("meta"), only)
             claims_path.write_text(json.dumps(claims, indent=1, default=float), encoding="utf-8")
         claims["meta"]["wall_time_s"] = round(time.monotonic() - started[1], 1)
@@ -208,7 +238,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     if "meta" not in claims:
         print(f"swarmgcs reproduce: {claims_path}: nothing measured yet", file=sys.stderr)
         return 2
-    _figures(out)
+    _figures(out, claims)
     text = render(claims)
     (out / "claims.md").write_text(text, encoding="utf-8")
     print(text)
@@ -229,6 +259,10 @@ def _meta(args: argparse.Namespace, seeds: list[int], old: dict[str, Any] | None
         parts.append(f"--speed-factor {_speed_factor(args):g}" + ("" if args.lockstep else " --no-lockstep"))
     if args.seeds:
         parts.append(f"--seeds {args.seeds}")
+    if args.quick:
+        parts.append("--quick")
+    if args.tuning_seeds:
+        parts.append("--tuning-seeds")
     return {"backend": args.backend, "model": args.model, "speed_factor": _speed_factor(args) if args.backend != "kinematic" else None,
             "lockstep": bool(args.lockstep) if args.backend != "kinematic" else None,
             "seeds": seeds, "experiments": ran, "command": " ".join(parts),
@@ -261,88 +295,103 @@ def _fig5(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
     return {"fig5a": {"runs": auto}, "fig5_parallel": {"runs": guided, "u_max": load_scenario(SCENARIOS / "canyon.toml").tuning.u_max}}
 
 
+def _points(runner: _Runner, fn: Any, points: list[tuple[str, dict[str, Any]]], what: str) -> list[dict[str, Any]]:
+    from scenarios.experiments import run_points
+
+    print(f"reproduce: {what}: {len(points)} kinematic runs", flush=True)
+    return run_points(fn, points, max(1, runner.args.workers))
+
+
+def _with_seeds(results: list[dict[str, Any]], seeds: list[int]) -> list[dict[str, Any]]:
+    return [{**r, "seed": s} for r, s in zip(results, seeds)]
+
+
+def _influence_keys(values: dict[str, Any]) -> dict[str, Any]:
+    return {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in values.items() if k.startswith(("influence.", "swarm."))}
+
+
+def _walls(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    """The wall trials (item 3): every geometry x law x alpha over the seeds, 300 s each."""
+    from scenarios.experiments import WALL_ALPHAS, WALL_GEOMETRIES, WALL_LAWS, plain_point
+
+    cells = [(g, law, a) for g in WALL_GEOMETRIES for law in WALL_LAWS for a in WALL_ALPHAS]
+    points = [("walls", {**WALL_GEOMETRIES[g], **WALL_LAWS[law], "influence.alpha": a, "run.seed": s})
+              for g, law, a in cells for s in seeds]
+    results = _points(runner, plain_point, points, "walls")
+    rows = []
+    for k, (g, law, a) in enumerate(cells):
+        runs = results[k * len(seeds):(k + 1) * len(seeds)]
+        rows.append({"geometry": g, "law": law, "alpha": a, "runs": len(runs),
+                     "contact_agent_steps": [int(r.get("wall_contact_agent_steps") or 0) for r in runs],
+                     "min_separation_m": min((r.get("min_separation_m") or math.inf) for r in runs),
+                     "duration_s": runs[0].get("duration_s") if runs else None})
+    return {"walls": {"rows": rows, "seeds": seeds}}
+
+
 def _fig5b(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
     from scenarios.config import load_scenario
+    from scenarios.experiments import FIG5B_ARMS, FIG5B_CONTROLS, canyon_point
 
     s = load_scenario(SCENARIOS / "canyon_milling.toml")
-    guided = runner.seeds("canyon_milling", {}, seeds, out, "canyon_milling_alpha5")
-    result: dict[str, Any] = {"fig5b": {"runs": guided, "u_max": s.tuning.u_max, "nudge_on_s": s.operator["nudge_on_s"],
-                                        "nudge_off_s": s.operator["nudge_off_s"]}}
-    if runner.backend == "kinematic":  # the controls: cheap here, minutes of flight over MAVLink
-        result["fig5b_alpha0"] = {"runs": runner.seeds("canyon_milling", {"influence.alpha": 0.0}, seeds, out, "canyon_milling_alpha0")}
-        on_track = load_scenario(SCENARIOS / "canyon_milling_on_track.toml")
-        result["fig5b_on_track"] = {
-            "runs": runner.seeds("canyon_milling_on_track", {}, seeds, out, "canyon_milling_on_track"),
-            "wall_ahead_m": on_track.environment.walls[0].north_min_m - float(on_track.spawn_center_ned[0])}
-    return result
+    if runner.backend != "kinematic":  # over MAVLink: the shipped arm only, each seed a run directory with its twin
+        from scenarios.experiments import summarise
+
+        guided = [{**summarise(runner.one("canyon_milling", out / f"canyon_milling_s{x}", {"run.seed": x})), "seed": x}
+                  for x in seeds]
+        return {"fig5b": {"arms": {"shipped": guided}, "controls": {}, "tuning": _influence_keys(s.values)}}
+    runner.one("canyon_milling", out / "canyon_milling_alpha5", {"run.seed": seeds[0]})  # the figures
+    runner.one("canyon_milling", out / "canyon_milling_alpha0", {"run.seed": seeds[0], "influence.alpha": 0.0})
+    arms = {}
+    for arm, over in FIG5B_ARMS.items():
+        arms[arm] = _with_seeds(_points(runner, canyon_point, [("canyon_milling", {**over, "run.seed": x}) for x in seeds],
+                                        f"fig5b {arm}"), seeds)
+    controls = {}
+    for name, (scenario, over) in FIG5B_CONTROLS.items():
+        controls[name] = _with_seeds(_points(runner, canyon_point, [(scenario, {**over, "run.seed": x}) for x in seeds],
+                                             f"fig5b control {name}"), seeds)
+    return {"fig5b": {"arms": arms, "controls": controls, "tuning": _influence_keys(s.values),
+                      "operator": {k: v for k, v in s.operator.items() if isinstance(v, (int, float, str, bool))}}}
+
+
+def _alpha(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    """The alpha curve (item 6): the holding canyon operator, alpha over ALPHAS, each arm."""
+    from scenarios.experiments import ALPHA_ARMS, ALPHAS, canyon_point
+
+    rows = []
+    for arm, over in ALPHA_ARMS.items():
+        points = [("canyon_milling_canyon_op", {**over, "influence.alpha": a, "run.seed": x}) for a in ALPHAS for x in seeds]
+        results = _points(runner, canyon_point, points, f"alpha curve {arm}")
+        for k, a in enumerate(ALPHAS):
+            rows.append({"arm": arm, "alpha": a, "runs": _with_seeds(results[k * len(seeds):(k + 1) * len(seeds)], seeds)})
+    return {"alpha_curve": {"rows": rows, "scenario": "canyon_milling_canyon_op.toml"}}
 
 
 def _fig7(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
-    from scenarios.claims import run_summary
-    from scenarios.config import load_scenario
-    from scenarios.plots import load_run
+    from scenarios.experiments import FIG7_PUSHES, FIG7_SIGNS, fig7_overrides, fig7_point
 
-    auto = runner.one("milling", out / "milling")
-    guided = runner.one("milling_guided", out / "milling_guided")
-    scenario = load_scenario(SCENARIOS / "milling_guided.toml")
-    a_ts, g_ts = load_run(out / "milling")["ts"], load_run(out / "milling_guided")["ts"]
-    op = scenario.operator
-    settled = float(auto.get("settled_at_s") or 20.0)
-    calm = a_ts["t"] >= settled
-    yaw_a = a_ts["yaw_arith_mean_deg"][calm]
-    windows = []
-    axis_deg = {"north": 0.0, "east": 90.0, "south": 180.0, "west": -90.0}.get(op["axis"])
-    widths = op["widths_s"] * len(op["times_s"]) if len(op["widths_s"]) == 1 else op["widths_s"]
-    if axis_deg is not None:
-        for start, width, amp in zip(op["times_s"], widths, op["amplitudes_m"]):
-            heading = axis_deg if amp > 0 else ((axis_deg + 360.0) % 360.0) - 180.0
-            def window_mean(ts: dict[str, np.ndarray]) -> float | None:
-                w = (ts["t"] >= start + width / 2) & (ts["t"] < start + width)
-                v = ts["yaw_arith_mean_deg"][w]
-                v = v[np.isfinite(v)]
-                return float(v.mean()) if v.size else None
-            windows.append({"start_s": start, "heading_deg": heading, "guided_arith_deg": window_mean(g_ts),
-                            "autonomous_arith_deg": window_mean(a_ts)})
-    section: dict[str, Any] = {
-        "yaw_autonomous": {"arith_mean_deg": float(np.nanmean(yaw_a)), "arith_sd_deg": float(np.nanstd(yaw_a)),
-                           "resultant_mean": float(np.nanmean(a_ts["p_group"][calm]))},
-        "yaw_pulses": windows, "settled_at_s": settled, "attitude": None}
-    if np.isfinite(a_ts["roll_mean_deg"]).any() and np.isfinite(g_ts["roll_mean_deg"]).any():
-        from gcs.loop.metrics import ks_statistic
-
-        att: dict[str, Any] = {}
-        g_calm = g_ts["t"] >= settled
-        for ax in ("roll", "pitch"):
-            va = a_ts[f"{ax}_mean_deg"][calm]
-            vg = g_ts[f"{ax}_mean_deg"][g_calm]
-            va, vg = va[np.isfinite(va)], vg[np.isfinite(vg)]
-            att[f"{ax}_ks"] = ks_statistic(va, vg) if va.size and vg.size else None
-            att[f"{ax}_mean_auto"], att[f"{ax}_sd_auto"] = float(va.mean()), float(va.std())
-            att[f"{ax}_mean_guided"], att[f"{ax}_sd_guided"] = float(vg.mean()), float(vg.std())
-        section["attitude"] = att
-    return {"fig7": section,
-            "milling": {"guided": run_summary(guided), "autonomous": run_summary(auto), "u_max": scenario.tuning.u_max}}
+    if runner.backend != "kinematic":
+        return {"fig7": {"sitl": _fig7_sitl(runner, out, seeds)}}
+    runner.one("milling", out / "milling")
+    runner.one("milling_guided", out / "milling_guided")
+    rows = []
+    for sign in FIG7_SIGNS:
+        points = [("milling_guided", {**fig7_overrides(p, sign), "run.seed": x}) for p in FIG7_PUSHES for x in seeds]
+        results = _points(runner, fig7_point, points, f"fig7 toward {sign}")
+        for k, p in enumerate(FIG7_PUSHES):
+            rows.append({"sign": sign, "push": p, "runs": _with_seeds(results[k * len(seeds):(k + 1) * len(seeds)], seeds)})
+    return {"fig7": {"rows": rows}}
 
 
-def _tradeoff(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
-    from scenarios.sweep import load_sweep, run_sweep
-    from scenarios.tradeoff import tradeoff_rows
-
-    sections: dict[str, Any] = {}
-    for section, path in SWEEPS.items():
-        plan = load_sweep(path)
-        records = run_sweep(plan, out / path.stem, workers=max(1, runner.args.workers),
-                            log=lambda line: print(line, flush=True))
-        rows = tradeoff_rows(records, plan.swept_keys)
-        for row in rows:
-            for k, v in row.items():
-                if isinstance(v, float) and not math.isfinite(v):
-                    row[k] = None
-        fixed = {k: v for k, v in plan.points[0].items() if k not in plan.swept_keys} if plan.points else {}
-        sections[section] = {"rows": rows, "sweep": str(path.relative_to(SCENARIOS.parent)), "fixed": fixed,
-                             "scenario": plan.scenario.name, "figure": f"{path.stem}.png",
-                             "failed": sum(r["status"] != "ok" for r in records)}
-    return sections
+def _fig7_sitl(runner: _Runner, out: Path, seeds: list[int]) -> list[dict[str, Any]]:
+    """Over MAVLink: milling_guided as shipped on each seed, its roll and pitch (ATTITUDE) over
+    the influenced ticks against the alpha = 0 twin flown the same way (scenarios.run's twin)."""
+    keep = ("roll_ks_during", "pitch_ks_during", "roll_mean_delta_deg", "pitch_mean_delta_deg", "yaw_circular_mean_deg",
+            "yaw_resultant", "yaw_arithmetic_mean_deg", "bank_ks_during", "vehicles_lost", "m_group_during")
+    runs = []
+    for x in seeds:
+        metrics = runner.one("milling_guided", out / f"milling_guided_s{x}", {"run.seed": x})
+        runs.append({"seed": x, **{k: metrics.get(k) for k in keep}})
+    return runs
 
 
 # -- figures ----------------------------------------------------------------------------------
@@ -353,19 +402,58 @@ FIGURES = (  # (source in DIR, name in --figures)
     ("canyon_milling_alpha5/order.png", "fig5b_canyon_milling_order.png"),
     ("milling_guided/influence_centroid.png", "fig6_influence_centroid.png"),
     ("fig7/compare_yaw.png", "fig7_yaw.png"),
-    ("milling_guided/order.png", "milling_guided_order.png"),
-    ("alpha_tradeoff/alpha_tradeoff.png", "alpha_tradeoff.png"),
-    ("alpha_tradeoff_held/alpha_tradeoff_held.png", "alpha_tradeoff_held.png"),
+    ("fig7_frontier.png", "fig7_frontier.png"),
+    ("alpha_curve.png", "alpha_curve.png"),
 )
 
 
-def _figures(out: Path) -> None:
+def _figures(out: Path, claims: dict[str, Any]) -> None:
     from scenarios.plots import plot_compare
 
     for a, b, dst in (("canyon_alpha0", "canyon_alpha5", "fig5"), ("canyon_milling_alpha0", "canyon_milling_alpha5", "fig5b"),
                       ("milling", "milling_guided", "fig7")):
         if (out / a / "metrics.json").exists() and (out / b / "metrics.json").exists():
             plot_compare(out / a, out / b, out / dst)
+    if "alpha_curve" in claims or ("fig7" in claims and claims["fig7"].get("rows")):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    if "alpha_curve" in claims:
+        from scenarios.claims import alpha_rows
+
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        for arm, rows in alpha_rows(claims["alpha_curve"]).items():
+            ax[0].plot([r["alpha"] for r in rows], [r["goal_speed_m_s"] for r in rows], "o-", label=arm)
+            ax[1].plot([r["turn_agreement"] for r in rows], [r["goal_speed_m_s"] for r in rows], "o-", label=arm)
+        ax[0].set_xlabel("α (the setting)")
+        ax[1].set_xlabel("turn_agreement (emergent: 1 = the operator changed nothing)")
+        for a_ in ax:
+            a_.set_ylabel("goal-directed centroid speed (m/s)")
+            a_.legend()
+        fig.tight_layout()
+        fig.savefig(out / "alpha_curve.png", dpi=110)
+        plt.close(fig)
+    if "fig7" in claims and claims["fig7"].get("rows"):
+        from scenarios.claims import _median
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for sign in ("east", "west"):
+            rows = [r for r in claims["fig7"]["rows"] if r["sign"] == sign]
+            ax.plot([_median([x.get("yaw_resultant") for x in r["runs"]]) for r in rows],
+                    [_median([x.get("bank_ks_during") for x in r["runs"]]) for r in rows], "o-", label=f"toward {sign}")
+            for r in rows:
+                ax.annotate(f"{r['push']:g}", (_median([x.get("yaw_resultant") for x in r["runs"]]),
+                                               _median([x.get("bank_ks_during") for x in r["runs"]])))
+        ax.axhline(0.2, ls=":", c="k")
+        ax.axvline(0.25, ls=":", c="k")
+        ax.set_xlabel("yaw resultant in the push window (departure)")
+        ax.set_ylabel("bank KS against the twin (0: roll alike)")
+        ax.set_title("Fig. 7's frontier: labels are |α·u|")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "fig7_frontier.png", dpi=110)
+        plt.close(fig)
 
 
 def _copy_figures(out: Path, figures: Path, claims: dict[str, Any]) -> None:

@@ -74,10 +74,16 @@ class SweepPlan:
     metric: str | None
     plot: str = "summary"
 
-    @staticmethod
-    def point_id(overrides: Mapping[str, Any]) -> str:
-        blob = json.dumps(overrides, sort_keys=True, default=str).encode()
-        return hashlib.sha1(blob).hexdigest()[:12]
+    def point_id(self, overrides: Mapping[str, Any]) -> str:
+        """A point's cache name: its overrides, the scenario file's bytes, and the code and
+        package version that run it (a stored point of older code or another scenario file is
+        never reused as this one)."""
+        from scenarios.twin import code_hash, package_version
+
+        h = hashlib.sha1(json.dumps(overrides, sort_keys=True, default=str).encode())
+        h.update(self.scenario.read_bytes())
+        h.update(f"{code_hash()} {package_version()}".encode())
+        return h.hexdigest()[:12]
 
 
 def _fail(source: Path, key: str, message: str) -> SweepError:

@@ -31,6 +31,8 @@ TIMESERIES_COLUMNS = (
     "largest_group", "wall_contacts", "yaw_resultant", "bank_mean_deg", "alpha_u_mean_norm", "bound_fraction",
     "turn_agreement", "intrusion",
 )
+# the goal of the canyon task: the gap's centre this far beyond the wall's far face
+GOAL_BEYOND_M = 15.0
 # a traversal counts when it happens within this long after the operator engaged (issue 18)
 TRAVERSE_WINDOW_S = 180.0
 GRAVITY_M_S2 = 9.80665
@@ -495,6 +497,7 @@ class MetricsRecorder:
             summary["agents_passed"] = [bool(x) for x in ok]
             summary["agents_passed_fraction"] = float(ok.mean())
             summary["agents_breached_wall"] = int(self.breached_wall.sum())
+            summary["goal_speed_m_s"] = self.goal_speed_m_s(engaged_at, at)
         else:
             summary["traversed"] = None
             summary["traversed_at_s"] = None
@@ -520,6 +523,24 @@ class MetricsRecorder:
             "intrusion_median": float(np.median(intr)) if intr.size else None,
             "wall_contact_agent_steps": int(self.wall_contact_steps),
         }
+
+    def goal_speed_m_s(self, engaged_at_s: float | None, traversed_at_s: float | None) -> float | None:
+        """How fast the centroid closed on the goal (the gap's centre, GOAL_BEYOND_M beyond the
+        first wall's far face) from the engagement until the traversal or TRAVERSE_WINDOW_S
+        later, whichever is first (m/s; the alpha curve's task figure, issue 18 item 6)."""
+        ts = self.timeseries()
+        if engaged_at_s is None or not len(ts) or not self.environment.walls:
+            return None
+        wall = self.environment.walls[0]
+        goal = np.array([wall.north_max_m + GOAL_BEYOND_M, 0.5 * (wall.gap_east_min_m + wall.gap_east_max_m)])
+        t = ts[:, 0]
+        end = engaged_at_s + TRAVERSE_WINDOW_S if traversed_at_s is None else min(traversed_at_s, engaged_at_s + TRAVERSE_WINDOW_S)
+        window = np.flatnonzero((t >= engaged_at_s) & (t <= end))
+        if window.size < 2 or t[window[-1]] <= t[window[0]]:
+            return None
+        c = ts[:, [TIMESERIES_COLUMNS.index("centroid_n"), TIMESERIES_COLUMNS.index("centroid_e")]]
+        d0, d1 = np.linalg.norm(c[window[0]] - goal), np.linalg.norm(c[window[-1]] - goal)
+        return float((d0 - d1) / (t[window[-1]] - t[window[0]]))
 
     def largest_group_share(self, engaged_at_s: float | None, traversed_at_s: float | None) -> float | None:
         """Of the measured ticks from the engagement until the traversal (or TRAVERSE_WINDOW_S

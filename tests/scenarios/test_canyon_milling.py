@@ -1,5 +1,5 @@
-"""canyon_milling (issue 12, Fig. 5b as flown): a short kinematic run, the trade-off sweep on a
-scenario without a wall, and the new keys' bad input."""
+"""canyon_milling (Fig. 5b as flown, issue 18): a short kinematic run, the trade-off sweep on a
+scenario without a wall, and the keys' bad input."""
 
 from __future__ import annotations
 
@@ -18,25 +18,15 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "canyon_milling.toml"
 
 
-def test_short_canyon_milling_run_mills_then_is_nudged_within_its_limit() -> None:
-    s = load_scenario(SCENARIO, {"run.duration_s": 45.0})
-    assert s.tuning.alpha == 5.0 and s.tuning.u_max == 0.3 and s.has_walls
+def test_the_shepherd_waits_for_the_mill_and_every_bound_is_reported() -> None:
+    s = load_scenario(SCENARIO, {"run.duration_s": 60.0})
+    assert s.tuning.alpha == 5.0 and s.tuning.u_max is None and s.has_walls and s.operator["kind"] == "shepherd"
     m = run_kinematic(s).metrics
-    # it settled into a mill before the operator's first nudge at 30 s
-    assert m["settled_at_s"] is not None and m["settled_at_s"] < 30.0
-    assert m["m_group_before"] > 0.4
-    # each agent keeps at least 1 / (1 + u_max) of its own direction while nudged
-    assert m["autonomy_share_during"] >= 1.0 / 1.3 - 1e-9
-    assert 0.0 < m["influence_active_fraction"] < 0.5  # nudges from 30 s, half of the time
-    assert m["traversed"] is False and m["agents_breached_wall"] == 0  # 45 s is too short to get there
-    assert m["n_groups_max"] == 1
-
-
-def test_uncapped_influence_takes_most_of_the_direction() -> None:
-    """The contrast that makes the limit necessary: eq. 7 as printed at α = 5 takes most of
-    every agent's direction on a mill (the plane's pull grows with the distance to it)."""
-    m = run_kinematic(load_scenario(SCENARIO, {"run.duration_s": 40.0, "influence.u_max": 0.0})).metrics
-    assert m["autonomy_share_during"] < 0.3
+    # it engaged only after the mill had formed (m_group >= 0.6 seen for 10 s)
+    assert m["engaged_at_s"] is not None and m["settled_at_s"] is not None and m["engaged_at_s"] >= 10.0
+    assert m["m_group_before"] >= 0.5
+    assert 0.0 <= m["bound_bind_fraction"] <= 1.0 and m["wall_contact_agent_steps"] == 0
+    assert m["influenced_agent_ticks"] > 0 and m["intrusion_median"] is not None
 
 
 def test_tradeoff_sweep_without_a_wall_reports_traversed_as_empty(tmp_path: Path) -> None:

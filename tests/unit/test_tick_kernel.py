@@ -17,7 +17,7 @@ from gcs import swarm
 from gcs.loop._tick_kernel import select_rows
 from gcs.loop.tick import TickInput, compute_tick, compute_tick_fused
 from gcs.safety import SafetyConfig
-from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, Tuning, Wall, idle_pose
+from gcs.types import ControllerPair, ControllerPose, CouzinParams, DampingOn, Environment, Tuning, Wall, idle_pose
 from px4_contract import FlightMode
 
 ENVIRONMENTS = [
@@ -30,7 +30,10 @@ ENVIRONMENTS = [
 PARAMS = [CouzinParams(), CouzinParams(tau_s=0.05, speed_m_s=2.0, noise_sd_rad=0.0),
           CouzinParams(fov_deg=360.0, normalise_desired=False, include_self_in_orientation=False,
                        noise_order="after_turn")]
-TUNINGS = [Tuning(0.5, 0.2, 0.1), Tuning(0.0), Tuning(2.0, np.diag([1.0, 0.5, 0.2]), 0.3, u_max=0.4)]
+TUNINGS = [Tuning(0.5, 0.2, 0.1), Tuning(0.0), Tuning(2.0, np.diag([1.0, 0.5, 0.2]), 0.3, u_max=0.4),
+           Tuning(5.0, 1.0, 0.5, stroke_m=3.0, stroke_speed_m_s=3.0),  # the shipped bounded spring
+           Tuning(5.0, 1.0, 0.5, stroke_m=0.1, stroke_speed_m_s=0.2, damping_on=DampingOn.CENTROID),
+           Tuning(20.0, 1.0, 0.0, stroke_m=1.0, gate_repulsion=True)]
 TOL = {"rtol": 1e-11, "atol": 1e-11}
 
 
@@ -80,10 +83,21 @@ def test_fused_tick_equals_compute_tick_and_metrics(case: tuple[TickInput, np.nd
     exact = inp.pair is None or all(hand.active_weight == 0.0 for hand in inp.pair)
     for name in ("heading_ned", "u_ned", "desired_ned", "alpha_u_ned", "steered_ned", "vel_cmd_ned", "vel_sp_ned",
                  "yaw_sp_rad"):
-        if exact:
+        # the yaw's wrap is a float modulo, which numba and numpy round differently in the last
+        # bit now and then (found by this test: 1 ulp at N = 230): equal within TOL, not to the bit
+        if exact and name != "yaw_sp_rad":
             assert np.array_equal(getattr(out, name), getattr(ref, name), equal_nan=True), name
         np.testing.assert_allclose(getattr(out, name), getattr(ref, name), err_msg=name, **TOL)
     np.testing.assert_allclose(out.autonomy_share, ref.autonomy_share, **TOL)
+    # the science figures: which bound binds, the zones each member saw, who a solid repels,
+    # and the turn's agreement with the operator-free turn
+    for name in ("bound", "zone_counts", "wall_repelled"):
+        a, b = getattr(out, name), getattr(ref, name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            assert np.array_equal(a, b), name
+    if out.turn_cos is not None or ref.turn_cos is not None:
+        np.testing.assert_allclose(out.turn_cos, ref.turn_cos, err_msg="turn_cos", rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(out.safety.vel_ned, ref.safety.vel_ned, **TOL)
     for name in ("fence_limited", "separation_limited", "speed_limited", "outside_fence"):
         assert np.array_equal(getattr(out.safety, name), getattr(ref.safety, name)), name

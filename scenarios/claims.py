@@ -42,7 +42,7 @@ from typing import Any
 from scenarios.schema_doc import embed
 
 __all__ = ["BIND_WITHHOLD", "SHARE", "block_markers", "block_name", "embed_in_doc", "fig5b_criteria", "fig7_criteria",
-           "load", "render", "run_summary", "spearman"]
+           "load", "render", "run_summary", "spearman", "stroke_choice"]
 
 SHARE = 0.8  # the fraction of seeds a criterion must hold in (8 of 10)
 BIND_WITHHOLD = 0.5  # above this bound_bind_fraction no autonomy figure is a result
@@ -68,7 +68,10 @@ def run_summary(metrics: Mapping[str, Any], seed: int | None = None) -> dict[str
 
 
 def block_name(meta: Mapping[str, Any]) -> str:
-    return "kinematic" if meta["backend"] == "kinematic" else f"sitl-{meta.get('model') or 'scenario-model'}"
+    """The page's block for these claims: kinematic, sitl-<model>, and -tuning for the seeds
+    where parameters are chosen (101-110)."""
+    name = "kinematic" if meta["backend"] == "kinematic" else f"sitl-{meta.get('model') or 'scenario-model'}"
+    return name + ("-tuning" if meta.get("tuning_seeds") else "")
 
 
 def block_markers(name: str) -> tuple[str, str]:
@@ -332,6 +335,44 @@ def _fig7_section(f7: Mapping[str, Any]) -> list[str]:
     return out
 
 
+# -- the stroke's default ------------------------------------------------------------------------
+def stroke_choice(choice: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[float] | None]:
+    """Per stroke: how many seeds met every Fig. 5b criterion at once (traversed, no wall
+    contact, one swarm, all four retention criteria); and the stroke the rule picks: the most
+    such seeds, ties to the longer stroke (the law nearer to the paper's)."""
+    rows = []
+    for row in choice.get("rows", []):
+        runs = row["runs"]
+        every = [bool(r.get("traversed")) and not r.get("wall_contact_agent_steps") and (r.get("largest_group_share") or 0) >= COHESION
+                 and r.get("n_groups_final") == 1 and r.get("retention_all") is True for r in runs]
+        rows.append({"stroke": [row["stroke_m"], row["stroke_speed_m_s"]], "every": sum(every), "runs": len(runs),
+                     "traversed": sum(bool(r.get("traversed")) for r in runs),
+                     "retention": sum(r.get("retention_all") is True for r in runs),
+                     "contacts": sum(int(r.get("wall_contact_agent_steps") or 0) for r in runs),
+                     "bind": _median([r.get("bound_bind_fraction") for r in runs]),
+                     "nn_ratio": _median([r.get("nn_median_ratio") for r in runs]),
+                     "intrusion": _median([r.get("intrusion_median") for r in runs])})
+    linear_last = sorted(rows, key=lambda r: (r["every"], r["stroke"][0] if r["stroke"][0] > 0 else -1.0))
+    return rows, (linear_last[-1]["stroke"] if rows else None)
+
+
+def _stroke_section(choice: Mapping[str, Any]) -> list[str]:
+    rows, pick = stroke_choice(choice)
+    seeds = choice["rows"][0]["runs"] if choice.get("rows") else []
+    shipped = choice.get("shipped")
+    out = ["### Choosing the spring's stroke (tuning seeds)", "",
+           f"`canyon_milling.toml` with each stroke l and stroke speed v_s, {_seeds(seeds)}; 0 is eq. 9 as printed. "
+           "Rule (ours): the default is the stroke under which the most seeds meet every Fig. 5b criterion at once.", "",
+           "| l (m) | v_s (m/s) | every criterion | traversed | retention (all four) | wall contacts | bound binds | NN ratio | intrusion |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    out += [f"| {r['stroke'][0]:g} | {r['stroke'][1]:g} | {r['every']}/{r['runs']} | {r['traversed']}/{r['runs']} | {r['retention']}/{r['runs']} | "
+            f"{r['contacts']} | {_f(r['bind'], '.0%')} | {_f(r['nn_ratio'])} | {_f(r['intrusion'])} |" for r in rows]
+    agree = pick is not None and shipped is not None and [float(x) for x in pick] == [float(x) for x in shipped]
+    out += ["", f"The rule picks l = {pick[0]:g} m, v_s = {pick[1]:g} m/s; the shipped default is l = {shipped[0]:g} m, v_s = {shipped[1]:g} m/s"
+            f"{'' if agree else ' — **they differ: the default is stale**'}." if pick and shipped else "", ""]
+    return out
+
+
 # -- walls, Fig. 4 / 5a --------------------------------------------------------------------------
 def _walls_section(w: Mapping[str, Any]) -> list[str]:
     rows = w.get("rows", [])
@@ -379,7 +420,8 @@ def render(claims: Mapping[str, Any]) -> str:
            f"commit {meta.get('commit') or '?'} (load average {meta.get('load_average', '?')}; wall time {_f(meta.get('wall_time_s'), '.0f', ' s')}).", ""]
     stamps = []
     out += _fig45_section(claims)
-    for key, fn in (("walls", _walls_section), ("fig5b", _fig5b_section), ("alpha_curve", _alpha_section), ("fig7", _fig7_section)):
+    for key, fn in (("walls", _walls_section), ("fig5b", _fig5b_section), ("alpha_curve", _alpha_section), ("fig7", _fig7_section),
+                    ("stroke_choice", _stroke_section)):
         if key in claims:
             out += fn(claims[key])
             st = claims[key].get("stamp")

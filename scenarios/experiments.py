@@ -166,7 +166,7 @@ WALL_LAWS: dict[str, dict[str, Any]] = {
     "stroke": {**LINEAR, "influence.stroke_m": 1.0, "influence.stroke_speed_m_s": 1.0},
     "cap": {**LINEAR, "influence.u_max": 0.3},
 }
-WALL_ALPHAS = (5.0, 20.0)
+WALL_ALPHAS = (20.0,)  # the hardest pull the issue names; alpha = 5 pulls less
 FIG5B_ARMS: dict[str, dict[str, Any]] = {
     "shipped": {},  # canyon_milling.toml as shipped
     "paper_literal": PAPER_LITERAL,
@@ -178,6 +178,9 @@ FIG5B_CONTROLS: dict[str, tuple[str, dict[str, Any]]] = {
     "alpha0": ("canyon_milling", {"influence.alpha": 0.0}),  # the same operator, alpha = 0
     "centred": ("canyon_milling_centred", {}),  # an alpha = 0 mill settled 10 m before the gap
 }
+# the spring's stroke l and the damper's v_s tried for the default (on the tuning seeds):
+# (0, 0) is the law as printed; v_s follows l up to the swarm's speed
+STROKES = ((0.0, 0.0), (0.1, 0.1), (0.5, 0.5), (1.0, 1.0), (3.0, 3.0), (5.0, 3.0), (10.0, 3.0))
 ALPHAS = (0.0, 0.5, 1.0, 2.0, 5.0, 10.0)
 ALPHA_ARMS: dict[str, dict[str, Any]] = {
     "shipped": {},  # canyon_milling_canyon_op.toml's law (canyon_milling's)

@@ -44,8 +44,9 @@ from gcs.extras import require
 from gcs.resources import data_path
 
 SCENARIOS = data_path("scenarios")  # the shipped scenario files (package data)
-EXPERIMENTS = ("fig4", "fig5", "walls", "fig5b", "alpha", "fig7")
-KINEMATIC_ONLY = ("walls", "alpha")
+EXPERIMENTS = ("fig4", "fig5", "walls", "fig5b", "alpha", "fig7", "stroke")
+KINEMATIC_ONLY = ("walls", "alpha", "stroke")
+DEFAULT_ONLY = ("fig4", "fig5", "walls", "fig5b", "alpha", "fig7")  # stroke: with --tuning-seeds, where defaults are chosen
 REPORT_SEED, TUNING_SEED = 1, 101  # parameters are picked on 101-110 and reported on 1-10 (issue 18)
 
 
@@ -206,7 +207,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     if claims.get("meta", {}).get("backend") not in (None, args.backend):
         print(f"swarmgcs reproduce: {out} holds a {claims['meta']['backend']} reproduction; use another --out", file=sys.stderr)
         return 2
-    default = [e for e in EXPERIMENTS if args.backend == "kinematic" or e not in KINEMATIC_ONLY]
+    if "meta" in claims and bool(claims["meta"].get("tuning_seeds")) != bool(args.tuning_seeds):
+        print(f"swarmgcs reproduce: {out} holds a reproduction on the {'tuning' if claims['meta'].get('tuning_seeds') else 'report'} "
+              "seeds; use another --out", file=sys.stderr)
+        return 2
+    default = [e for e in DEFAULT_ONLY if args.backend == "kinematic" or e not in KINEMATIC_ONLY]
     only = default if not args.only else [e.strip() for e in args.only.split(",") if e.strip()]
     unknown = [e for e in only if e not in EXPERIMENTS]
     if unknown:
@@ -222,7 +227,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     if not args.claims_only:
         started = time.process_time(), time.monotonic()
         runner = _Runner(args)
-        steps = {"fig4": _fig4, "fig5": _fig5, "walls": _walls, "fig5b": _fig5b, "alpha": _alpha, "fig7": _fig7}
+        steps = {"fig4": _fig4, "fig5": _fig5, "walls": _walls, "fig5b": _fig5b, "alpha": _alpha, "fig7": _fig7,
+                 "stroke": _stroke}
         stamp = _stamp()
         for name in only:
             t0 = time.monotonic()
@@ -265,7 +271,7 @@ def _meta(args: argparse.Namespace, seeds: list[int], old: dict[str, Any] | None
         parts.append("--tuning-seeds")
     return {"backend": args.backend, "model": args.model, "speed_factor": _speed_factor(args) if args.backend != "kinematic" else None,
             "lockstep": bool(args.lockstep) if args.backend != "kinematic" else None,
-            "seeds": seeds, "experiments": ran, "command": " ".join(parts),
+            "seeds": seeds, "tuning_seeds": bool(args.tuning_seeds), "experiments": ran, "command": " ".join(parts),
             "generated_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": _load_average(),
             "commit": _commit()}
 
@@ -351,6 +357,20 @@ def _fig5b(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
                                              f"fig5b control {name}"), seeds)
     return {"fig5b": {"arms": arms, "controls": controls, "tuning": _influence_keys(s.values),
                       "operator": {k: v for k, v in s.operator.items() if isinstance(v, (int, float, str, bool))}}}
+
+
+def _stroke(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:
+    """How the default stroke was chosen: canyon_milling over STROKES (run on the tuning seeds)."""
+    from scenarios.config import load_scenario
+    from scenarios.experiments import STROKES, canyon_point
+
+    rows = []
+    for length, speed in STROKES:
+        over = {"influence.stroke_m": length, "influence.stroke_speed_m_s": speed}
+        runs = _points(runner, canyon_point, [("canyon_milling", {**over, "run.seed": x}) for x in seeds], f"stroke {length:g} m")
+        rows.append({"stroke_m": length, "stroke_speed_m_s": speed, "runs": _with_seeds(runs, seeds)})
+    t = load_scenario(SCENARIOS / "canyon_milling.toml").tuning
+    return {"stroke_choice": {"rows": rows, "shipped": [t.stroke_m or 0.0, t.stroke_speed_m_s or 0.0]}}
 
 
 def _alpha(runner: _Runner, out: Path, seeds: list[int]) -> dict[str, Any]:

@@ -134,3 +134,22 @@ def test_reproduction_page_blocks_are_the_saved_runs() -> None:
         claims = json.loads(saved.read_text())
         assert block_name(claims["meta"]) == name
         assert embedded == render(claims).strip(), f"docs/reproduction.md block {name} is stale"
+
+
+def test_the_stroke_rule_picks_the_most_seeds_meeting_everything_and_says_when_the_default_is_stale() -> None:
+    from scenarios.claims import stroke_choice
+
+    good, bad = _run(1), _run(1, retention_all=False)
+    for r in (good, bad):
+        r["retention_all"] = r.get("retention_all", True)
+    choice = {"shipped": [3.0, 3.0], "rows": [
+        {"stroke_m": 0.0, "stroke_speed_m_s": 0.0, "runs": [good, good]},
+        {"stroke_m": 1.0, "stroke_speed_m_s": 1.0, "runs": [good, bad]},
+        {"stroke_m": 3.0, "stroke_speed_m_s": 3.0, "runs": [good, good]}]}
+    rows, pick = stroke_choice(choice)
+    assert [r["every"] for r in rows] == [2, 1, 2]
+    assert pick == [3.0, 3.0]  # a tie goes to the longer stroke, never to the unbounded law
+    choice["shipped"] = [1.0, 1.0]
+    text = render({"meta": {"backend": "kinematic", "tuning_seeds": True}, "stroke_choice": choice})
+    assert "the default is stale" in text
+    assert block_name({"backend": "kinematic", "tuning_seeds": True}) == "kinematic-tuning"

@@ -42,7 +42,7 @@ from typing import Any
 from scenarios.schema_doc import embed
 
 __all__ = ["BIND_WITHHOLD", "SHARE", "block_markers", "block_name", "embed_in_doc", "fig5b_criteria", "fig7_criteria",
-           "load", "render", "run_summary", "spearman", "stroke_choice"]
+           "load", "render", "run_summary", "slim", "spearman", "stroke_choice"]
 
 SHARE = 0.8  # the fraction of seeds a criterion must hold in (8 of 10)
 BIND_WITHHOLD = 0.5  # above this bound_bind_fraction no autonomy figure is a result
@@ -65,6 +65,33 @@ def run_summary(metrics: Mapping[str, Any], seed: int | None = None) -> dict[str
     if seed is not None:
         out["seed"] = seed
     return out
+
+
+# the per-run figures the page reads (slim() keeps only these in the copy saved beside the docs)
+RUN_FIGURES = frozenset((
+    "seed", "traversed", "traverse_after_engage_s", "wall_contact_agent_steps", "largest_group_share", "n_groups_final",
+    "retention_met", "retention_all", "bound_bind_fraction", "turn_agreement", "intrusion_median", "autonomy_share_during",
+    "nn_ks_during", "nn_ks_null_q95", "nn_median_ratio", "local_order_change", "close_per_agent_min",
+    "close_per_agent_min_twin", "zone_ks_during", "zone_ks_null_q95", "m_group_before", "m_group_during", "m_group_after",
+    "m_group_mean", "p_group_during", "centroid_start_ned", "centroid_end_ned", "goal_speed_m_s", "yaw_circular_mean_deg",
+    "yaw_resultant", "yaw_resultant_twin", "yaw_arithmetic_mean_deg", "bank_ks_during", "m_group_window",
+    "m_group_window_twin", "auto_arithmetic_mean_deg", "auto_resultant", "roll_ks_during", "pitch_ks_during",
+    "roll_mean_delta_deg", "pitch_mean_delta_deg", "vehicles_lost", "traverse_time_s", "agents_passed_fraction",
+    "agents_breached_wall", "n_groups_max", "settled_at_s"))
+
+
+def slim(claims: Any) -> Any:
+    """claims.json with every run record cut to RUN_FIGURES (what render reads): the copy kept
+    in docs/figures renders the same page at a fraction of the size."""
+    if isinstance(claims, dict):
+        if "seed" in claims and ("traversed" in claims or "yaw_resultant" in claims or "roll_ks_during" in claims):
+            return {k: slim(v) for k, v in claims.items() if k in RUN_FIGURES}
+        return {k: slim(v) for k, v in claims.items()}
+    if isinstance(claims, list):
+        return [slim(v) for v in claims]
+    if isinstance(claims, float) and math.isfinite(claims):
+        return float(f"{claims:.6g}")  # six significant digits: more than any table prints
+    return claims
 
 
 def block_name(meta: Mapping[str, Any]) -> str:

@@ -250,8 +250,10 @@ def _reproduce(args: argparse.Namespace) -> int:
     print(text)
     if args.figures:
         _copy_figures(out, args.figures, claims)
-    if args.docs:
-        embed_in_doc(args.docs, claims)
+    if args.docs:  # the page renders what the figures directory keeps: the slim copy
+        from scenarios.claims import slim
+
+        embed_in_doc(args.docs, slim(claims))
         print(f"reproduce: claims written into {args.docs}", file=sys.stderr)
     return 0
 
@@ -477,7 +479,7 @@ def _figures(out: Path, claims: dict[str, Any]) -> None:
 
 
 def _copy_figures(out: Path, figures: Path, claims: dict[str, Any]) -> None:
-    from scenarios.claims import block_name
+    from scenarios.claims import block_name, slim
 
     figures.mkdir(parents=True, exist_ok=True)
     name = block_name(claims["meta"])
@@ -485,5 +487,5 @@ def _copy_figures(out: Path, figures: Path, claims: dict[str, Any]) -> None:
     for src, dst in FIGURES:
         if (out / src).exists():
             shutil.copyfile(out / src, figures / f"{prefix}{dst}")
-    (figures / f"claims_{name}.json").write_text(json.dumps(claims, indent=1, default=float), encoding="utf-8")
+    (figures / f"claims_{name}.json").write_text(json.dumps(slim(claims), separators=(",", ":"), default=float), encoding="utf-8")
     print(f"reproduce: figures and claims_{name}.json copied to {figures}/", file=sys.stderr)

@@ -37,8 +37,13 @@ log = logging.getLogger(__name__)
 
 def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides: dict[str, Any],
             speed_factor: float = 1.0, plots: bool = True, quiet: bool = False,
-            record_path: Path | None = None, sitl_options: SitlOptions | None = None) -> dict[str, Any]:
-    """Run one scenario and write its directory; returns the metrics. Raises ScenarioError on bad input."""
+            record_path: Path | None = None, sitl_options: SitlOptions | None = None, twin: bool = True,
+            twin_cache: Path | None = None) -> dict[str, Any]:
+    """Run one scenario and write its directory; returns the metrics. Raises ScenarioError on bad input.
+
+    With ``twin`` (and an operator and alpha > 0) the alpha = 0 twin of the same seed is flown
+    on the same backend, or found in ``twin_cache`` (scenarios.twin), and the retention figures
+    against it join the metrics (gcs.loop.retention)."""
     from scenarios.output import staged_run_dir, write_json, write_timeseries, write_trajectories
     from gcs.loop.metrics import TIMESERIES_COLUMNS
     from scenarios.progress import Progress
@@ -49,17 +54,35 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
     with staged_run_dir(out_dir) as stage, run_log(stage):  # DIR/swarmgcs.log, beside tlogs/
         log.info("run %s: backend %s, %d agents, %.1f s simulated, out %s", scenario.name, backend,
                  scenario.n_agents, scenario.duration_s, out_dir)
-        if backend == "kinematic":
+        from gcs.loop.retention import run_arrays, save_arrays
+        from scenarios import twin as twins
+
+        ret = None
+        if backend == "kinematic" and twin:
+            result, arrays, ret = twins.kinematic_with_twin(scenario_path, overrides, twin_cache, progress.update,
+                                                            record_path)
+        elif backend == "kinematic":
             from scenarios.kinematic import run_kinematic
 
             result = run_kinematic(scenario, progress=progress.update, record_path=record_path)
+            arrays = run_arrays(result.recorder)
         else:
             from scenarios.sitl import run_sitl
 
             # writes DIR/tlogs/ itself; its metrics add vehicles_lost, offboard_dropouts, ...
-            kw = {} if sitl_options is None else {"options": sitl_options}
+            kw = {} if sitl_options is None else {"options": sitl_options}  # scenarios.sitl.SitlOptions
             result = run_sitl(scenario, stage, speed_factor=speed_factor, progress=progress.update, **kw)
+            arrays = run_arrays(result.recorder)
+            if twin and twins.wants_twin(scenario):
+                def fly_twin(path: str | Path, out: Path, over: dict[str, Any]) -> None:
+                    execute(path, backend=backend, out_dir=out, overrides=over, speed_factor=speed_factor,
+                            plots=False, quiet=True, sitl_options=sitl_options, twin=False)
+
+                log.info("run %s: flying the alpha = 0 twin (or finding it cached)", scenario.name)
+                twin_arrays, twin_metrics, where = twins.ensure_twin(scenario_path, overrides, backend, fly_twin, twin_cache)
+                ret = twins.retention_for(arrays, twin_arrays, twin_metrics, where)
         recorder = result.recorder
+        save_arrays(stage / "retention.npz", arrays)
         progress.update(scenario.duration_s)
         progress.close()
         metrics = {
@@ -75,6 +98,9 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
             **result.metrics,
             "wall_time_s": round(time.monotonic() - wall_start, 3),
         }
+        if ret is not None:  # the twin's figures replace the during-vs-before ones of the same names
+            metrics["nn_ks_during_vs_before"] = metrics.get("nn_ks_during")
+            metrics.update(ret)
         write_json(stage / "metrics.json", metrics)
         write_json(stage / "scenario.resolved.json", dict(scenario.values))
         write_timeseries(stage / "timeseries.csv", TIMESERIES_COLUMNS, recorder.timeseries())

@@ -39,12 +39,14 @@ async def test_keyboard_hands_in_the_real_console_steer_the_model(tmp_path: Path
     async with app.run_test(size=(160, 50)) as pilot:
         await wait_for(pilot, lambda: isinstance(app.screen, ConsoleScreen) and port.latest() is not None,
                        timeout_s=60.0, what="the model's first tick")  # numba compiles on a loaded box
-        await pilot.press("v", "g", *["w"] * 6)  # right hand (normal north), engaged, 30 cm forward
+        # right hand (normal north), engaged, 8 m ahead: every agent behind the plane, all pulled north
+        await pilot.press("v", "g", *["w"] * 16)
         await wait_for(pilot, lambda: tap.last_pair is not None and tap.last_pair.right.weight == 1.0,
                        timeout_s=20.0, what="the right hand engaged in the model")
         await wait_for(pilot, lambda: float(port.latest().push_ned[0]) > 0.05, timeout_s=20.0,
                        what="the model pushed north")
-        assert "swarm pushed N" in str(app.screen.query_one("#influence").render())
+        await wait_for(pilot, lambda: "swarm pushed N" in str(app.screen.query_one("#influence").render()),
+                       timeout_s=20.0, what="the influence panel saying so")
         await pilot.press("ctrl+q")
         await wait_for(pilot, lambda: port.closed, timeout_s=60.0, what="the port closed")
     header = json.loads((tmp_path / "inputs.jsonl").read_text().splitlines()[0])

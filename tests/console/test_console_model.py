@@ -141,7 +141,8 @@ def test_the_swarm_panel_shows_the_sciences_figures_or_the_autonomy_ones() -> No
                            desired_ned=np.tile([1.0, 0, 0], (4, 1)), alpha_u_ned=np.tile([0.2, 0, 0], (4, 1)))
     got = live_figures(tick, m, influenced=True)
     assert got["turn_agreement"] == pytest.approx(0.9) and got["bound_bind_fraction"] == pytest.approx(1 / 3)
-    assert got["intrusion_median"] in (None, 0.0)  # a push the same for every member intrudes nothing
+    intrusion = got["intrusion_median"]  # a push the same for every member intrudes nothing
+    assert intrusion is None or intrusion == pytest.approx(0.0, abs=1e-12)
     assert set(live_figures(tick, m, influenced=False).values()) == {None}
     assert set(live_figures(SimpleNamespace(), m, influenced=True).values()) == {None}  # a tick without them
 

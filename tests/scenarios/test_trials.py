@@ -15,6 +15,7 @@ import pytest
 from apps import trial as trial_cli
 from scenarios.run import execute
 from scenarios.trial import PRACTICE_SEED, TLX_KEYS, TRIAL_SEEDS, TlxError, TrialError, ask_tlx, run_protocol, write_report
+from scenarios.trial.report import baseline_kind
 from scenarios.trial.runner import metrics_from_ticklog
 
 # the shipped canyon, smaller and shorter: 8 agents reach the wall and pass it in about 23 s
@@ -91,7 +92,7 @@ def test_report_writes_a_row_per_trial_a_summary_with_the_baseline_and_a_figure(
     assert all(float(r["duty_cycle"]) == 1.0 for r in hold) and all(r["tlx_raw"] == "" for r in hold)
     summary = {(s["subject"], s["operator"]): s for s in result["summary"]}
     assert summary[("S01", "canyon")]["trials"] == 3 and summary[("S01", "canyon")]["success_rate"] == 1.0
-    assert summary[("baseline", "canyon")]["baseline"] is True
+    assert summary[("baseline", baseline_kind())]["baseline"] is True  # shepherd since issue 18
     assert result["figure"] is not None and result["figure"].stat().st_size > 10_000
 
 

@@ -86,14 +86,15 @@ FROM_SCENARIO = object()
 
 def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None = None,
                   record_path: Path | None = None, *, operator: Any = FROM_SCENARIO,
-                  on_step: Callable[[int, SwarmState, ControllerPair | None, np.ndarray | None, Any], None] | None = None,
+                  on_step: Callable[[int, SwarmState, ControllerPair | None, np.ndarray | None, StepDetail], None] | None = None,
                   ) -> KinematicResult:
     """Step the model for the scenario's duration; ``record_path`` records the operator (JSONL).
 
     ``operator``: a controller source to fly instead of the scenario's (closed at the end, as the
-    scenario's is; None: no operator). ``on_step(k, state, pair, u, result)`` is called after
+    scenario's is; None: no operator). ``on_step(k, state, pair, u, detail)`` is called after
     each step with the state it reached, the pair and influence that made it (None without an
-    operator) and the model's step result: the console's kinematic backend paces and shows the
+    operator) and what the step did to each agent (``StepDetail``: d_i, α·u_i as applied, the
+    bound flags, the turn agreement): the console's kinematic backend paces and shows the
     flight from it (``scenarios/live_kinematic.py``), so the flight it shows is this runner's,
     step for step. An exception from it ends the run (the operator is closed; no metrics)."""
     params = scenario.couzin
@@ -137,7 +138,7 @@ def run_kinematic(scenario: Scenario, progress: Callable[[float], None] | None =
             if progress is not None and (k & 63) == 0:
                 progress(state.t_s)
             if on_step is not None:
-                on_step(k, state, pair if operator is not None else None, u if operator is not None else None, result)
+                on_step(k, state, pair if operator is not None else None, u if operator is not None else None, detail)
         recorder.record(state.t_s, state.pos_ned, state.heading_ned, state.active, made_by[0], tuning.alpha,
                         made_by[1], autonomy_share=made_by[2], detail=made_by[3])
         effort = getattr(getattr(operator, "source", operator), "effort", None)

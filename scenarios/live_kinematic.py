@@ -163,14 +163,14 @@ class KinematicPort:
         wall0 = time.monotonic()
         flown = 0
 
-        def on_step(k: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, result: Any) -> None:
+        def on_step(k: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, detail: Any) -> None:
             nonlocal flown
             flown = k + 1  # the recording holds this step's sample: a replay of flown steps ends here
             self.trajectory.append(_Tick(state.t_s, state.pos_ned, state.heading_ned))
             # pacing: shown when its time comes; the wait returns early only when quitting
             if self._stop.wait(max(0.0, wall0 + state.t_s / self.speed_factor - time.monotonic())):
                 raise _Stopped
-            self._publish(k, state, pair, u, result)
+            self._publish(k, state, pair, u, detail)
 
         try:
             # swarmgcs run's own runner, stepped with this port's operator: the flight is its flight
@@ -189,25 +189,26 @@ class KinematicPort:
                 self.status = PortStatus.CLOSED
             self._done.set()
 
-    def _publish(self, tick: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, result: Any) -> None:
-        """The snapshot of the state a step reached, with the pair, influence and push that made it."""
+    def _publish(self, tick: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, detail: Any) -> None:
+        """The snapshot of the state a step reached, with the pair, influence and push that made it
+        (``detail``: the runner's ``StepDetail`` of that step)."""
         n = state.n
         vel = state.vel_ned(self.scenario.couzin.speed_m_s)
         members = np.asarray(state.active, dtype=bool)
-        alpha_u = np.asarray(result.alpha_u_ned) if u is not None else np.zeros((n, 3))
+        alpha_u = np.asarray(detail.alpha_u_ned) if u is not None else np.zeros((n, 3))
         p, m = swarm.polarisation(state.heading_ned, members), swarm.milling(state.pos_ned, state.heading_ned, members)
         nn = swarm.nearest_neighbour_distances(state.pos_ned, members)
         fleet = kinematic_fleet(state.t_s, state.pos_ned, vel)
         toward = pulled_toward_solid(state.pos_ned, alpha_u, members, self.environment.walls) if u is not None else ()
         tuning = self.scenario.tuning
         influenced = pair is not None and tuning.alpha > 0 and max(pair.left.active_weight, pair.right.active_weight) > 0
-        live = live_figures(result, members, influenced)  # the step's own figures, once it has them (issue 18)
+        live = live_figures(detail, members, influenced)  # the step's own turn agreement, intrusion, bound flags
         self._latest = LoopSnapshot(
             tick=tick, t_s=state.t_s, fleet=fleet, members=members, swarm_running=True, tuning=self.scenario.tuning,
             params=self.scenario.couzin, heading_ned=state.heading_ned, u_ned=u if u is not None else np.zeros((n, 3)),
             vel_sp_ned=vel, polarisation=float(p), milling=float(m),
             min_separation_m=float(nn.min()) if nn.size else math.inf, left=(), events=(), tick_compute_s=0.0,
-            autonomy_share=float(swarm.autonomy_share(result.desired_ned, alpha_u if u is not None else None, members)),
+            autonomy_share=float(swarm.autonomy_share(detail.desired_ned, alpha_u if u is not None else None, members)),
             push_ned=mean_push_ned(alpha_u, members) if u is not None else np.zeros(3),
             pulled_toward_solid=tuple(int(s) for s in np.flatnonzero(toward) + 1) if u is not None else (), **live)
 

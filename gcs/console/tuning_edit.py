@@ -71,9 +71,13 @@ def _unit_of(name: str) -> str:
     return next((u for suffix, u in _UNITS if name.endswith(suffix)), "")
 
 
+SWITCH = ("off", "on")  # the choices of a bool influence key
+
+
 def influence_fields() -> tuple[FieldSpec, ...]:
     """One field per influence key, read off ``Tuning`` itself: a float (or a float that may be
-    None, shown as "off" at 0), a 3x3 matrix (its three diagonal entries) or an enum (a choice).
+    None, shown as "off" at 0), a 3x3 matrix (its three diagonal entries), an enum (a choice) or
+    a bool (a switch, off/on).
     A key added to ``Tuning`` appears here without a change to the console."""
     sample = Tuning(alpha=0.0)
     out: list[FieldSpec] = []
@@ -83,6 +87,8 @@ def influence_fields() -> tuple[FieldSpec, ...]:
         if isinstance(value, np.ndarray):
             out.extend(FieldSpec(f"{f.name}_{a}", f"{label} {a}{a}", "tuning", fine, coarse, lo, hi, unit)
                        for a in _AXIS)
+        elif isinstance(value, bool):  # a switch (gate_repulsion): off/on, a step flips it
+            out.append(FieldSpec(f.name, label, "tuning", 1.0, 1.0, 0.0, 1.0, choices=SWITCH))
         elif isinstance(value, enum.Enum):
             out.append(FieldSpec(f.name, label, "tuning", 1.0, 1.0, 0.0, len(type(value)) - 1.0,
                                  choices=tuple(str(m.value) for m in type(value))))
@@ -126,6 +132,8 @@ def field_value(settings: Settings, key: str) -> float:
     if m is not None:
         return float(getattr(settings.tuning, m[0])[m[1], m[1]])
     value = getattr(settings.tuning, key)
+    if isinstance(value, bool):
+        return float(value)
     if spec.choices:
         return float(spec.choices.index(str(value.value)))
     return 0.0 if value is None else float(value)
@@ -153,7 +161,8 @@ def with_value(settings: Settings, key: str, value: float) -> Settings:
         elif spec.choices:
             if value != int(value):
                 raise InvalidValue(f"{spec.label}: expected one of {', '.join(spec.choices)}")
-            new = type(getattr(settings.tuning, key))(spec.choices[int(value)])
+            current = getattr(settings.tuning, key)
+            new = bool(int(value)) if isinstance(current, bool) else type(current)(spec.choices[int(value)])
         else:
             new = None if (spec.optional and value == 0.0) else value
         return Settings(dataclasses.replace(settings.tuning, **{key: new}), settings.params)

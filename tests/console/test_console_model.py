@@ -66,6 +66,10 @@ def test_every_influence_key_is_a_field_the_bound_and_the_sign_too() -> None:
     assert str(ed.settings.tuning.sign) == "literal" and change.what == "sign restoring → literal"
     ed.step("sign", 1)
     assert str(ed.settings.tuning.sign) == "restoring"  # a choice cycles
+    change = ed.step("gate_repulsion", 1)  # a bool key is a switch, not a number stepped by 0.1
+    assert ed.settings.tuning.gate_repulsion is True and change.what == "gate_repulsion off → on"
+    ed.step("gate_repulsion", 1)
+    assert ed.settings.tuning.gate_repulsion is False
     # a key the science adds to Tuning shows up with generic steps and a unit from its name
     @dataclasses.dataclass(frozen=True)
     class Wider(Tuning.__mro__[0]):  # type: ignore[misc]

@@ -38,7 +38,9 @@ class InfluencePanel(Static):
                        f"{plane_offset_text(pose.normal_ned, pose.pos_ned, centroid_ned)}\n", style=style)
             if key_yaw_deg is not None and hand == active_hand and pose.valid:
                 out.append(f"  {hand_key_help(pose.normal_ned, key_yaw_deg)}\n", style="italic")
-        out.append(f"{push_text(push_ned)}  (|α u| mean {mean_u:.2f}, max {max_u:.2f})",
+        # the push as the model applied it (after the law's bounds and what walls shed) beside
+        # what the hands ask of each agent
+        out.append(f"{push_text(push_ned)}  (hands ask |α u| mean {mean_u:.2f}, max {max_u:.2f})",
                    style="bold yellow" if push_ned is not None and np.linalg.norm(push_ned) > 1e-3 else "")
         if toward_solid:
             out.append(f"\n⚠ pulling {toward_solid} agent{'s' * (toward_solid != 1)} toward a wall", style="bold red")

@@ -8,16 +8,22 @@ raise, and nothing may be half-written.
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
+import tomllib
+from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from scenarios.config import ScenarioError, load_scenario
-from scenarios.sweep import SweepError, load_sweep
+from written_keys import same_value, written_keys
+
+from scenarios.config import SCHEMA, ScenarioError, load_scenario, scenario_from_mapping
+from scenarios.sweep import SweepError, SweepPlan, load_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -30,29 +36,51 @@ def _one_line_naming(exc: Exception, path: Path, *needles: str) -> None:
         assert n in message, message
 
 
-@pytest.mark.parametrize("text, key", [
-    ("[swarm]\ndr_o = nan\n", "swarm.dr_o"),
-    ("[swarm]\ndr_o = inf\n", "swarm.dr_o"),
-    ("[swarm]\nspeed_m_s = -inf\n", "swarm.speed_m_s"),
-    ("[swarm]\ndr_o = true\n", "swarm.dr_o"),  # a TOML boolean is a Python int: still not a number here
-    ("[swarm]\ndr_o = { a = 1 }\n", "swarm.dr_o"),
-    ("[swarm]\ndr_o = [1, 2]\n", "swarm.dr_o"),
-    ("[vehicles]\ncount = 1e400\n", "vehicles.count"),
-    ("[vehicles]\ncount = 99999999999999999\n", "vehicles.count"),
-    ("[influence]\nK = [nan, 1, 1]\n", "influence.K"),
-    ("[influence]\nalpha = nan\n", "influence.alpha"),
-    ("[spawn]\ncenter_ned = [0, 0, inf]\n", "spawn.center_ned"),
-    ("[run]\nduration_s = -1\n", "run.duration_s"),
-    ("[run]\nduration_s = nan\n", "run.duration_s"),
-    ("swarm = 3\n", "swarm"),
-    ("[environment]\ngeofence_min_ned = [0, 0, -10]\ngeofence_max_ned = [nan, 1, 1]\n", "environment.geofence"),
-])
-def test_non_finite_and_mistyped_values_are_refused_with_the_key(tmp_path: Path, text: str, key: str) -> None:
+class BadValue(NamedTuple):
+    """A file whose one fault is ``key``'s value: refused as ``FILE: key: reason...``."""
+
+    text: str
+    key: str
+    reason: str
+
+
+# every key here is a real key (tests/unit/test_test_quality.py checks): a misspelt one would be
+# refused as unknown, and the value's check would never run
+BAD_VALUES = [
+    BadValue("[swarm]\ndr_o = nan\n", "swarm.dr_o", "expected a finite number, got nan"),
+    BadValue("[swarm]\ndr_o = inf\n", "swarm.dr_o", "expected a finite number, got inf"),
+    BadValue("[swarm]\nspeed = -inf\n", "swarm.speed", "expected a finite number, got -inf"),
+    # a TOML boolean is a Python int: still not a number here
+    BadValue("[swarm]\ndr_o = true\n", "swarm.dr_o", "expected a finite number, got True"),
+    BadValue("[swarm]\ndr_o = { a = 1 }\n", "swarm.dr_o", "expected a finite number, got {'a': 1}"),
+    BadValue("[swarm]\ndr_o = [1, 2]\n", "swarm.dr_o", "expected a finite number, got [1, 2]"),
+    BadValue("[vehicles]\ncount = 1e400\n", "vehicles.count", "expected an integer, got inf"),
+    BadValue("[vehicles]\ncount = 99999999999999999\n", "vehicles.count", "expected an integer in [1, 100000], got 99999999999999999"),
+    BadValue("[influence]\nK = [nan, 1, 1]\n", "influence.K", "expected a number, a 3-list (diagonal) or a 3x3 list of finite numbers, got [nan, 1, 1]"),
+    BadValue("[influence]\nalpha = nan\n", "influence.alpha", "expected a finite number, got nan"),
+    BadValue("[spawn]\ncenter_ned = [0, 0, inf]\n", "spawn.center_ned", "expected a list of 3 finite numbers [n, e, d], got [0, 0, inf]"),
+    BadValue("[run]\nduration_s = -1\n", "run.duration_s", "expected a value > 0, got -1"),
+    BadValue("[run]\nduration_s = nan\n", "run.duration_s", "expected a finite number, got nan"),
+    BadValue("swarm = 3\n", "swarm", "expected a table"),
+    BadValue("[environment]\ngeofence_min_ned = [0, 0, -10]\ngeofence_max_ned = [nan, 1, 1]\n",
+             "environment.geofence_max_ned", "expected a list of 3 finite numbers [n, e, d], got [nan, 1, 1]"),
+]
+
+
+def _refused_for(exc: Exception, path: Path, key: str, reason: str) -> None:
+    """The one-line error names the file, then the key, then the reason (in that form)."""
+    message = str(exc)
+    assert "\n" not in message, message
+    assert message.startswith(f"{path}: {key}: {reason}"), message
+
+
+@pytest.mark.parametrize("case", BAD_VALUES, ids=[c.key + ":" + c.text.split("=", 1)[-1].strip() for c in BAD_VALUES])
+def test_non_finite_and_mistyped_values_are_refused_with_the_key(tmp_path: Path, case: BadValue) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text(text)
+    path.write_text(case.text)
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
-    _one_line_naming(info.value, path, key)
+    _refused_for(info.value, path, case.key, case.reason)
 
 
 def test_bytes_that_are_not_utf8_are_a_one_line_error(tmp_path: Path) -> None:
@@ -117,13 +145,30 @@ def test_mutated_scenarios_load_or_fail_in_one_line(tmp_path: Path, pick: int, m
     for f in SHIPPED:  # the guided variants extend their base by a relative name
         (tmp_path / f.name).write_text(f.read_text())
     path = tmp_path / "mutated.toml"
-    path.write_text(_mutate(base.read_text(), *mutation))
+    text = _mutate(base.read_text(), *mutation)
+    path.write_text(text)
     try:
-        load_scenario(path)
+        scenario = load_scenario(path)
     except ScenarioError as exc:
         # one line, naming a file of ours (a bad base is named first; for `extends = ''` only the
         # directory is named, not the file or the key: minor finding F6c, docs/reliability.md)
         assert "\n" not in str(exc) and str(exc).startswith(str(tmp_path)), exc
+        return
+    # it loaded: then every key the file sets is in force as written (nothing dropped, clamped
+    # or replaced by a default), and what loaded is a valid scenario again
+    for key, value in written_keys(text).items():
+        if key in SCHEMA:
+            assert same_value(scenario.values[key], value), (key, value, scenario.values[key])
+    again = scenario_from_mapping(_nested(scenario.values), source=str(path))
+    assert dict(again.values) == dict(scenario.values)
+
+
+def _nested(values: Mapping[str, object]) -> dict[str, dict[str, object]]:
+    out: dict[str, dict[str, object]] = {}
+    for key, value in values.items():
+        section, _, leaf = key.partition(".")
+        out.setdefault(section, {})[leaf] = value
+    return out
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -132,13 +177,22 @@ def test_mutated_sweep_files_load_or_fail_in_one_line(tmp_path: Path, mutation) 
     body = (f'scenario = "{ROOT / "scenarios" / "milling.toml"}"\n[fixed]\n"run.duration_s" = 2.0\n'
             '"vehicles.count" = 8\n[grid]\n"influence.alpha" = [0.0, 2.0]\n"run.seed" = [1, 2]\n')
     path = tmp_path / "sweep.toml"
-    path.write_text(_mutate(body, *mutation))
+    text = _mutate(body, *mutation)
+    path.write_text(text)
     try:
-        load_sweep(path)
+        plan = load_sweep(path)
     except SweepError as exc:
         _one_line_naming(exc, path)
+        return
     except ScenarioError as exc:  # the base scenario's own validation, named by its file
         assert "\n" not in str(exc), exc
+        return
+    # it loaded: the runs are exactly the file's grid over its fixed keys, nothing dropped or added
+    table = tomllib.loads(text)
+    fixed, grid = table.get("fixed", {}), table["grid"]
+    expected = [{**fixed, **dict(zip(grid, combo, strict=True))} for combo in itertools.product(*grid.values())]
+    assert sorted(map(SweepPlan.point_id, plan.points)) == sorted(map(SweepPlan.point_id, expected)), plan.points
+    assert set(plan.swept_keys) == set(grid)
 
 
 @pytest.mark.parametrize("body, key", [

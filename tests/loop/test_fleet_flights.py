@@ -192,10 +192,16 @@ async def test_alignment_of_vehicles_spawned_metres_apart(port_offset: int) -> N
             r = await gcs.arm_all()
             assert r.ok, r.describe()
             r = await gcs.takeoff_all(5.0, separation_m=1.0)
-            assert r.ok, r.describe()
+            assert r.ok, r.describe()  # (confirmed within 1 m of each height: still climbing)
+            heights = {1: 5.0, 2: 6.0, 3: 7.0, 4: 8.0}
+            for s, h in heights.items():  # levelled off at its own height (simulated seconds)
+                assert await gcs.link.wait_for_state(
+                    s, lambda r, h=h: r.alignment is not None and abs(r.alignment.pos_to_world(r.pos_local_ned)[2] + h) < 0.25
+                    and abs(r.vel_local_ned[2]) < 0.2, 20.0), (s, gcs.link.record(s).pos_local_ned)
             fleet = gcs.fleet()
             assert np.allclose(fleet.pos_ned[:, :2], expected[:, :2], atol=0.5)
-            assert np.allclose(-fleet.pos_ned[:, 2], [5.0, 6.0, 7.0, 8.0], atol=1.3)  # (confirmed within 1 m)
+            assert np.allclose(-fleet.pos_ned[:, 2], list(heights.values()), atol=0.3)
+            assert np.allclose(np.diff(-fleet.pos_ned[:, 2]), 1.0, atol=0.3)  # the take-off separation: 1 m
             r = await gcs.land_all(wait=True, timeout_s=60.0)
             assert r.ok, r.describe()
 

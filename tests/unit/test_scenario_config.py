@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from vr_input import make_source
 
+from written_keys import same_value, written_keys
+
+from scenarios.catalog import shipped_names
 from scenarios.config import SCHEMA, ScenarioError, load_scenario, parse_overrides, scenario_from_mapping
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,10 +34,36 @@ def test_empty_file_takes_every_default(tmp_path: Path) -> None:
     assert s.operator == {"kind": "none"}
 
 
-@pytest.mark.parametrize("name", ["milling", "parallel", "canyon"])
+SHIPPED = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+
+
+def test_every_shipped_scenario_is_tested_and_in_the_catalog() -> None:
+    assert len(SHIPPED) >= 8, SHIPPED
+    assert shipped_names() == SHIPPED  # the package data the CLI finds by name are these files
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_scenarios_load(name: str) -> None:
-    s = load_scenario(ROOT / "scenarios" / f"{name}.toml")
-    assert s.n_agents == 16
+    """Each shipped file loads, by path and by name, with every key it (and its base) sets in
+    force as written, and its operator can be built."""
+    path = ROOT / "scenarios" / f"{name}.toml"
+    s = load_scenario(path)
+    assert dict(load_scenario(name).values) == dict(s.values)
+    text = path.read_text(encoding="utf-8")
+    base = tomllib.loads(text).get("extends")
+    own = written_keys(text)
+    inherited = written_keys((ROOT / "scenarios" / base).read_text(encoding="utf-8")) if base else {}
+    if any(k.startswith("operator.") for k in own):  # an [operator] table replaces the base's whole
+        inherited = {k: v for k, v in inherited.items() if not k.startswith("operator.")}
+    written = {**inherited, **own}
+    assert written, f"{name}: sets nothing"
+    for key, value in written.items():
+        assert key in SCHEMA or key.startswith("operator."), key
+        assert same_value(s.values[key], value), (key, value, s.values[key])
+    assert s.n_agents == s.values["vehicles.count"] and s.name == name
+    source = make_source(s.operator, environment=s.environment, seed=s.seed) if s.operator["kind"] != "none" else None
+    if source is not None:
+        source.close()
 
 
 def test_canyon_has_a_wall_with_a_gap() -> None:

@@ -90,10 +90,15 @@ def test_keyboard_moves_rotates_and_engages_through_calibration_and_fading():
     assert kb.sample(0.3, VIEW).right.normal_ned == pytest.approx([0, 1, 0], abs=1e-9)
     kb.move("left", right=1, up=1)
     kb.toggle("both")
+    # both toggled: the right hand fades out at fade_out_s = 0.5 s (0.3 s later: 1 - 0.3/0.5), the
+    # left one fades in at fade_in_s = 0.2 s (fully in after 0.3 s)
     pair = kb.sample(0.6, VIEW)
-    assert pair.right.active_weight == 0.0 or pair.right.weight < 1.0  # fading out
+    assert pair.right.weight == pytest.approx(0.4) and pair.right.active_weight == pytest.approx(0.4)
+    assert pair.left.weight == 1.0 and pair.left.engaged
     assert pair.left.pos_ned == pytest.approx([0.0, 1.0, -11.0])
-    with pytest.raises(ValueError):
+    pair = kb.sample(0.8, VIEW)  # 0.2 s more: faded out completely, and no longer contributing
+    assert pair.right.weight == 0.0 and pair.right.active_weight == 0.0 and not pair.right.engaged
+    with pytest.raises(ValueError, match="third"):
         kb.move("third")
 
 

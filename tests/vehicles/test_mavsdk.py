@@ -19,10 +19,21 @@ pytestmark = pytest.mark.slow
 
 
 async def first(gen, pred, timeout_s: float):
+    """The first item of the stream ``pred`` accepts; a stream that ends first is a failure, not None."""
     async with asyncio.timeout(timeout_s):
         async for item in gen:
             if pred(item):
                 return item
+    raise AssertionError(f"the stream ended before an item matched ({getattr(pred, '__name__', pred)})")
+
+
+async def test_first_fails_when_the_stream_ends_without_a_match() -> None:
+    async def three():
+        for k in range(3):
+            yield k
+    assert await first(three(), lambda k: k == 2, 1.0) == 2
+    with pytest.raises(AssertionError, match="stream ended"):
+        await first(three(), lambda k: k > 5, 1.0)
 
 
 async def system_with_id(mavsdk: Mavsdk, sysid: int, timeout_s: float):

@@ -10,7 +10,7 @@ from typing import Any
 import aiohttp
 import numpy as np
 
-from web_helpers import N_VEHICLES, Hand, Stack, next_of, stream, wait_until
+from web_helpers import N_VEHICLES, WEBXR_CFG, Hand, Stack, next_of, stream, wait_until
 
 ANCHOR = np.array([0.0, 0.0, -10.0])  # web_helpers.WEBXR_CFG's fixed anchor; the rest point maps onto it
 
@@ -46,20 +46,41 @@ async def test_xr_messages_drive_the_loops_planes(stack: Stack):
             assert frame["planes"]["right"]["engaged"] and frame["planes"]["left"] is None
             assert frame["operator"]["xr_live"] is True
 
-            # clutch released: the weight fades to zero and the plane stays where it was
+            # clutch released: the weight fades to zero and the plane stays where it was. Every
+            # tick's weight is read by a tick listener: it falls no faster than the fade allows
+            # (1 / fade_out_s = 2.5 per s) and passes through values in between
             held = p.pos_ned.copy()
-            hand.trigger = 0.0
-            seen: list[float] = []
+            seen: list[tuple[float, float]] = []  # (t_s, weight) per tick
+
+            def on_tick(snap: object, out: object) -> None:
+                r = right(stack)
+                if r is not None:
+                    seen.append((snap.t_s, r.weight))  # type: ignore[attr-defined]
+            stack.gcs.loop.tick_listeners.append(on_tick)
 
             def released() -> bool:
                 r = right(stack)
                 assert np.allclose(r.pos_ned, held, atol=1e-6), "the plane jumped while fading out"
-                seen.append(r.weight)
-                return r.weight == 0.0 and not r.engaged
+                return bool(seen) and seen[-1][1] == 0.0 and not r.engaged
 
+            async def engaged_tick() -> int:
+                """Wait for a tick that saw the hand fully in; the index to fade from."""
+                await wait_until(lambda: bool(seen) and seen[-1][1] == 1.0, 10.0, "a tick with the hand in")
+                return len(seen) - 1
+
+            def faded(what: str, start: int) -> None:
+                t = np.array([x for x, _ in seen[start:]])
+                w = np.array([x for _, x in seen[start:]])
+                assert w[0] == 1.0 and w[-1] == 0.0, (what, seen[start:])
+                assert (np.diff(w) <= 0).all(), (what, seen)  # never back up while fading out
+                rate = -np.diff(w) / np.maximum(np.diff(t), 1e-9)
+                assert rate.max() <= 1.0 / WEBXR_CFG["fade_out_s"] + 1e-6, (what, seen)
+                assert ((w > 0.0) & (w < 1.0)).any(), (what, seen)
+
+            start = await engaged_tick()
+            hand.trigger = 0.0
             await wait_until(released, 10.0, "the clutch release to fade out")
-            assert any(0.0 < w < 1.0 for w in seen) or len(seen) == 1  # faded (unless one poll spanned it)
-            assert seen == sorted(seen, reverse=True)
+            faded("clutch released", start)
             snap = await wait_until(lambda: (s := stack.gcs.snapshot()) and not np.abs(s.u_ned).any() and s, 5.0,
                                     "no influence once released")
 
@@ -67,19 +88,21 @@ async def test_xr_messages_drive_the_loops_planes(stack: Stack):
             hand.trigger = 1.0
             await wait_until(lambda: right(stack).weight == 1.0, 10.0, "re-engage")
             held = right(stack).pos_ned.copy()
+            start = await engaged_tick()
             hand.tracked, hand.pos = False, [3.0, 0.5, 2.0]
-            seen.clear()
             await wait_until(released, 10.0, "tracking loss to fade out")
-            assert seen == sorted(seen, reverse=True)
+            faded("tracking lost", start)
 
             # a page that goes silent: lost after stale_s, then the same fade
             hand.tracked, hand.pos = True, [0.0, 1.1, -0.4]
             await wait_until(lambda: right(stack).weight == 1.0 and np.allclose(right(stack).pos_ned, ANCHOR),
                              10.0, "re-engage at the rest point")
             held = right(stack).pos_ned.copy()
+            start = await engaged_tick()
             hand.sending = False
-            seen.clear()
             await wait_until(released, 10.0, "a silent page to fade out")
+            faded("page silent", start)
+            stack.gcs.loop.tick_listeners.remove(on_tick)
         finally:
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError):

@@ -20,6 +20,8 @@ def _why(o) -> str:
 
 
 def _check_common(o, n: int) -> None:
+    """What every fault must leave: no error, all ``n`` vehicles accounted for, apart and inside
+    the fence at every tick, each in a safe state or flying, and all ``n`` landed at the end."""
     assert not o.error, o.error
     assert o.unaccounted == 0, _why(o)
     # the closest pair may dip under min_separation_m (0.5 m) for a tick or two when the loop lags its
@@ -27,6 +29,7 @@ def _check_common(o, n: int) -> None:
     assert o.min_separation_m > 0.2, _why(o)
     assert o.geofence_exits == 0, _why(o)
     assert o.not_safe == 0, _why(o)
+    assert o.extra["landed"] == n, _why(o)
 
 
 async def test_thirty_percent_packet_loss_both_ways() -> None:
@@ -39,7 +42,7 @@ async def test_thirty_percent_packet_loss_both_ways() -> None:
     # 30 % loss together leave a 1 s gap in its setpoints; on a busy 2-core box that happens
     assert o.extra["member_share"] > 0.8, _why(o)
     assert 0.2 < o.extra["measured_loss"] < 0.4, _why(o)  # the fraction lost on the way in
-    assert o.extra["dropped"] > 1000 and o.extra["landed"] == 6, _why(o)
+    assert o.extra["dropped"] > 1000, _why(o)
     # every report the vehicles sent (before the loss): the pairs' true separation held (F8)
     assert o.extra["true_min_sep_m"] > 0.2, _why(o)
 
@@ -74,7 +77,9 @@ async def test_vehicle_reporting_nan_or_absurd_telemetry_is_excluded_and_reporte
     assert o.extra["member_ticks_while_bad"] == {"nan": 0, "inf": 0, "absurd": 0}, _why(o)
     assert o.extra["bad_setpoint_ticks"] == 0 and o.extra["hostile_setpoints_finite"], _why(o)
     assert any("telemetry" in r for r in o.extra["hostile_reported"]), _why(o)
-    assert o.extra["fleet_shows_telemetry_ok"], _why(o)
+    # the Fleet shows it: telemetry_ok false at the end of each bad phase, true again after good numbers
+    assert o.extra["telemetry_ok_by_phase"] == {"good": True, "nan": False, "inf": False, "absurd": False,
+                                                "good_again": True}, _why(o)
 
 
 async def test_duplicated_and_reordered_packets_do_not_stop_the_swarm() -> None:

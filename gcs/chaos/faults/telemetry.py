@@ -50,10 +50,14 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 gcs.loop.tick_listeners.append(watch)
                 sysids = await bring_up(gcs, None, rig.n)
                 t0 = gcs.clock.now()
+                flags: list[bool | None] = []  # the Fleet's telemetry_ok for the hostile vehicle, end of each phase
                 for kind in ("good", "nan", "inf", "absurd", "good"):
                     peer.telemetry = kind
                     phases.append((gcs.clock.now(), kind))
                     await gcs.clock.sleep(3.0)
+                    fleet = gcs.fleet()
+                    flags.append(bool(fleet.telemetry_ok[fleet.slot_of(hostile_id)]) if hostile_id in fleet.sysid
+                                 else None)
                 o.flown_s = gcs.clock.now() - t0
                 await settle(gcs)
                 state = classify(gcs, ignore={hostile_id})
@@ -63,11 +67,11 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 o.extra["bad_setpoint_ticks"] = len(bad_setpoints)
                 o.extra["hostile_reported"] = sorted(set(reported))[:6]
                 o.extra["hostile_setpoints_finite"] = bool(np.isfinite(np.array(peer.setpoints or [(0, 0, 0)])).all())
-                fleet = gcs.fleet()
-                flag = getattr(fleet, "telemetry_ok", None)
-                o.extra["fleet_shows_telemetry_ok"] = flag is not None
+                o.extra["telemetry_ok_by_phase"] = dict(zip(("good", "nan", "inf", "absurd", "good_again"), flags,
+                                                             strict=True))
                 o.extra["landed"] = await land(gcs, [s for s in sysids if s != hostile_id])
                 o.ok = (not fed_bad and not bad_setpoints and len(state["flying"]) == n_real
-                        and o.separation_breaches == 0 and any("telemetry" in r for r in reported))
+                        and o.separation_breaches == 0 and any("telemetry" in r for r in reported)
+                        and flags == [True, False, False, False, True])
         finally:
             peer.close()

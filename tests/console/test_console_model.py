@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from console_fakes import CANYON, make_fleet, make_snapshot
@@ -40,11 +42,13 @@ def test_steps_presets_and_undo() -> None:
     assert ed.undo() is None
 
 
-@pytest.mark.parametrize(("key", "value"), [("alpha", -0.1), ("speed", 15.5), ("dr_a", float("inf")), ("K_n", -1.0)])
-def test_out_of_range_values_are_refused(key: str, value: float) -> None:
+@pytest.mark.parametrize(("key", "value", "why"), [
+    ("alpha", -0.1, "α: -0.1 is out of range [0, 100]"), ("speed", 15.5, "speed: 15.5 is out of range [0, 15]"),
+    ("dr_a", float("inf"), "Δr_a: expected a finite number, got inf"), ("K_n", -1.0, "K nn: -1 is out of range [0, 100]")])
+def test_out_of_range_values_are_refused(key: str, value: float, why: str) -> None:
     ed = _editor()
     before = ed.settings
-    with pytest.raises(InvalidValue):
+    with pytest.raises(InvalidValue, match=f"^{re.escape(why)}$"):
         ed.set(key, value)
     assert ed.settings is before and not ed.can_undo
 

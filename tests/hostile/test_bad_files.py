@@ -9,6 +9,7 @@ raise, and nothing may be half-written.
 from __future__ import annotations
 
 import itertools
+import re
 import subprocess
 import sys
 import tomllib
@@ -195,16 +196,27 @@ def test_mutated_sweep_files_load_or_fail_in_one_line(tmp_path: Path, mutation) 
     assert set(plan.swept_keys) == set(grid)
 
 
-@pytest.mark.parametrize("body, key", [
-    ('[grid]\n"swarm.dr_o" = [1, nan]\n', "swarm.dr_o"),
-    ('[grid]\n"swarm.fov_deg" = [90, 400]\n', "swarm.fov_deg"),
-    ('[fixed]\n"vehicles.cont" = 4\n[grid]\n"run.seed" = [1]\n', "vehicles.cont"),
-    ('mode = "random"\nsamples = -3\n[random]\n"swarm.dr_o" = { min = 1, max = 3 }\n', "samples"),
-    ('mode = "random"\nsamples = 3\n[random]\n"swarm.dr_o" = { min = nan, max = 3 }\n', "swarm.dr_o"),
-    ('mode = "random"\nsamples = 3\n[random]\n"swarm.dr_o" = { min = -5, max = -1 }\n', "swarm.dr_o"),
-    ('mode = "random"\nseed = -1\nsamples = 2\n[random]\n"swarm.dr_o" = { min = 1, max = 3 }\n', "seed"),
-])
-def test_sweep_cli_exits_2_with_file_and_key_and_writes_nothing(tmp_path: Path, body: str, key: str) -> None:
+# (body, what the one line says after the file: the text, or a pattern for a drawn value): the
+# key, then the reason; a grid or random point's own validation names the point first
+SWEEP_CASES = [
+    ('[grid]\n"swarm.dr_o" = [1, nan]\n', 'point {"swarm.dr_o": NaN}: --set: swarm.dr_o: expected a finite number, got nan'),
+    ('[grid]\n"swarm.fov_deg" = [90, 400]\n',
+     'point {"swarm.fov_deg": 400}: --set: swarm.fov_deg: expected a value in (0, 360], got 400'),
+    ('[fixed]\n"vehicles.cont" = 4\n[grid]\n"run.seed" = [1]\n',
+     'point {"vehicles.cont": 4, "run.seed": 1}: --set: vehicles.cont: unknown key (did you mean \'vehicles.count\'?)'),
+    ('mode = "random"\nsamples = -3\n[random]\n"swarm.dr_o" = { min = 1, max = 3 }\n',
+     "samples: expected an integer >= 1, got -3"),
+    ('mode = "random"\nsamples = 3\n[random]\n"swarm.dr_o" = { min = nan, max = 3 }\n',
+     "random.swarm.dr_o: expected finite numbers with min <= max, got {'min': nan, 'max': 3}"),
+    ('mode = "random"\nsamples = 3\n[random]\n"swarm.dr_o" = { min = -5, max = -1 }\n',
+     re.compile(r'point \{"swarm.dr_o": (-[0-9.]+)\}: --set: swarm.dr_o: expected a value >= 0, got \1')),
+    ('mode = "random"\nseed = -1\nsamples = 2\n[random]\n"swarm.dr_o" = { min = 1, max = 3 }\n',
+     "seed: expected an integer >= 0, got -1"),
+]
+
+
+@pytest.mark.parametrize("body, said", SWEEP_CASES)
+def test_sweep_cli_exits_2_with_file_and_key_and_writes_nothing(tmp_path: Path, body: str, said: str | re.Pattern) -> None:
     path = tmp_path / "sweep.toml"
     path.write_text(f'scenario = "{ROOT / "scenarios" / "milling.toml"}"\n' + body)
     out = tmp_path / "out"
@@ -212,6 +224,8 @@ def test_sweep_cli_exits_2_with_file_and_key_and_writes_nothing(tmp_path: Path, 
                           capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(path) in lines[0] and key in lines[0], proc.stderr
+    assert len(lines) == 1 and lines[0].startswith(f"swarmgcs sweep: {path}: "), proc.stderr
+    rest = lines[0].removeprefix(f"swarmgcs sweep: {path}: ")
+    assert (said.fullmatch(rest) if isinstance(said, re.Pattern) else rest == said), proc.stderr
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.toml"]

@@ -123,7 +123,7 @@ async def test_params_get_and_set() -> None:
             assert await link.param_get(4, "MPC_XY_VEL_MAX") == pytest.approx(12.0)
             assert await link.param_set(4, "MPC_XY_VEL_MAX", 7.5) == pytest.approx(7.5)
             assert p.params["MPC_XY_VEL_MAX"] == pytest.approx(7.5)
-            with pytest.raises(TimeoutError):
+            with pytest.raises(TimeoutError, match="NOT_A_PARAM"):
                 await link.param_get(4, "NOT_A_PARAM", timeout_s=0.2)
         finally:
             p.close()

@@ -127,7 +127,7 @@ async def test_the_swarm_is_refused_when_a_vehicle_would_not_fail_safe_until_ove
         assert gcs.preflight.describe().startswith("preflight refused: sysid 1: COM_OBL_RC_ACT=0 (POSITION)")
         assert all(v.commander.mode != FlightMode.OFFBOARD for v in fleet.vehicles)
         assert fleet.vehicles[0].params["NAV_DLL_ACT"] == 0  # nothing was changed
-        with pytest.raises(PermissionError):
+        with pytest.raises(PermissionError, match="confirm=True"):
             await gcs.override_preflight(confirm=False)
         over = await gcs.override_preflight(confirm=True)
         assert [r.outcome for r in over.rows] == ["overridden", "overridden"]

@@ -68,7 +68,7 @@ async def test_hold_rtl_and_kill_need_what_they_need(port_offset: int) -> None:
             assert snap is not None and 1 not in snap.fleet.sysid[snap.members]
             r = await gcs.rtl_all([2])
             assert r.ok and await gcs.link.wait_for_state(2, lambda rec: rec.flight_mode == FlightMode.AUTO_RTL, 3.0)
-            with pytest.raises(PermissionError):
+            with pytest.raises(PermissionError, match="kill_all drops the vehicles out of the sky"):
                 await gcs.kill_all(confirm=False)
             assert all(vehicles.vehicle(s).commander.armed for s in (1, 2))
             r = await gcs.kill_all(confirm=True)

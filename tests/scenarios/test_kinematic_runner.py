@@ -99,7 +99,7 @@ def test_failed_run_leaves_no_directory(tmp_path: Path, monkeypatch: pytest.Monk
         raise RuntimeError("boom")
 
     monkeypatch.setattr(kin, "run_kinematic", explode)
-    with pytest.raises(RuntimeError):
+    with pytest.raises(RuntimeError, match="^boom$"):
         execute(ROOT / "scenarios" / "milling.toml", backend="kinematic", out_dir=tmp_path / "r", overrides={}, quiet=True)
     assert list(tmp_path.iterdir()) == []
 

@@ -102,7 +102,7 @@ def test_ks_statistic():
     assert ks_statistic(a, a + 10.0) == 1.0
     assert ks_statistic(a, np.array([3.0, 4.0])) == pytest.approx(0.5)
     assert ks_statistic(np.array([1.0, np.inf]), np.array([1.0, 1.0])) == pytest.approx(0.5)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="two non-empty samples"):
         ks_statistic(a, np.zeros(0))
 
 

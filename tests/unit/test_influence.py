@@ -119,7 +119,7 @@ def test_tuning_validation(kwargs, needle) -> None:
 def test_tuning_is_immutable_and_diagonal_by_default() -> None:
     t = Tuning(5, K=[1, 2, 3])
     np.testing.assert_array_equal(t.K, np.diag([1.0, 2.0, 3.0]))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         t.K[0, 0] = 9.0
     assert t.same_as(Tuning(5, K=np.diag([1, 2, 3])))
     assert not t.same_as(t.with_(alpha=4))

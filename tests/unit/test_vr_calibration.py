@@ -130,5 +130,5 @@ def test_centroid_anchor_smooths_and_reports_its_velocity():
     assert vel[0] == pytest.approx(3.0, rel=1e-6)
     fixed = CentroidAnchor("fixed", np.array([1.0, 2.0, 3.0]))
     assert np.array_equal(fixed.update(1.0, np.array([9.0, 9.0, 9.0]))[0], [1, 2, 3])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="anchor must be 'fixed' or 'centroid', got 'wherever'"):
         CentroidAnchor("wherever")

@@ -228,6 +228,6 @@ def test_runtime_chatter_on_fd2_is_dropped_when_init_fails(capfd):
         return failing_init(app_type, info)
 
     mod.init = noisy_init
-    with pytest.raises(SourceUnavailableError):
+    with pytest.raises(SourceUnavailableError, match="SteamVR is not running"):
         OpenVRSource(openvr_module=mod, start_thread=False)
     assert capfd.readouterr().err == ""

@@ -70,5 +70,5 @@ def test_params_and_home() -> None:
         assert name in PARAMS_BY_NAME
         assert len(name) <= 16
     assert Home.parse("47.397742, 8.545594, 488") == DEFAULT_HOME
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="expected LAT,LON,ALT, got '1,2'"):
         Home.parse("1,2")

@@ -7,7 +7,9 @@ vehicles use (PX4's ``PX4_SIM_SPEED_FACTOR`` idea): with ``RealClock(speed_facto
 simulated second passes in 0.1 s of wall time, and every period and timeout shrinks with it.
 
 ``ManualClock`` is for unit tests: time moves only when the test calls ``advance``; sleepers
-wake in deadline order. It never touches the wall clock.
+wake in deadline order. It never touches the wall clock. Both it and the lockstep clock
+(``gcs.loop.lockstep``) are ``DrivenClock``s: time moves only when driven, so waits on them
+are waits on the clock (``paced_by_wall`` is False), never wall-clock timeouts.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import time
 from collections.abc import Awaitable
 from typing import Protocol, TypeVar, runtime_checkable
 
-__all__ = ["Clock", "ManualClock", "RealClock", "clock_timeout"]
+__all__ = ["Clock", "DrivenClock", "ManualClock", "RealClock", "clock_timeout"]
 
 T = TypeVar("T")
 
@@ -39,7 +41,16 @@ class Clock(Protocol):
     async def sleep_until(self, t_s: float) -> None: ...
 
     def to_wall_s(self, dt_s: float) -> float:
-        """A duration in this clock's seconds as wall seconds (for socket timeouts etc.)."""
+        """The least wall time ``dt_s`` of this clock's seconds can take (``dt_s / speed_factor``;
+        0 for a clock with no pace). A wall-clock bound from it is honest only when
+        ``paced_by_wall``; otherwise wait on the clock itself (``clock_timeout`` does)."""
+        ...
+
+    @property
+    def paced_by_wall(self) -> bool:
+        """True when this clock's time *is* scaled wall time: it runs on however starved the
+        process is. False when time moves only as something drives it (a test, the lockstep
+        driver), so a wait measured on it cannot be turned into a wall-clock timeout."""
         ...
 
 
@@ -66,6 +77,10 @@ class RealClock:
     def to_wall_s(self, dt_s: float) -> float:
         return dt_s / self._k
 
+    @property
+    def paced_by_wall(self) -> bool:
+        return True
+
     async def sleep(self, dt_s: float) -> None:
         await asyncio.sleep(max(0.0, dt_s) / self._k)
 
@@ -73,8 +88,11 @@ class RealClock:
         await asyncio.sleep(max(0.0, self.wall_of(t_s) - time.monotonic()))
 
 
-class ManualClock:
-    """A clock that only moves when told to (``advance``/``set``). For lockstep unit tests."""
+class DrivenClock:
+    """Time that moves only when something moves it (``_t``), and the tasks sleeping on it in
+    deadline order. The base of ``ManualClock`` (a test moves it) and
+    ``gcs.loop.lockstep.LockstepClock`` (its driver moves it with the vehicles); each says what its
+    pace is (``speed_factor``, ``to_wall_s``). Never ``paced_by_wall``: waits are on the clock."""
 
     def __init__(self, t0_s: float = 0.0) -> None:
         self._t = float(t0_s)
@@ -82,14 +100,11 @@ class ManualClock:
         self._counter = itertools.count()
 
     @property
-    def speed_factor(self) -> float:
-        return math.inf
+    def paced_by_wall(self) -> bool:
+        return False
 
     def now(self) -> float:
         return self._t
-
-    def to_wall_s(self, dt_s: float) -> float:
-        return 0.0
 
     async def sleep(self, dt_s: float) -> None:
         await self.sleep_until(self._t + max(0.0, dt_s))
@@ -111,6 +126,18 @@ class ManualClock:
         live = [t for t, _, f in self._sleepers if not f.done()]
         return min(live) if live else None
 
+
+class ManualClock(DrivenClock):
+    """A clock that only moves when a test tells it to (``advance``): no pace at all, so
+    ``speed_factor`` is infinite and the least wall time of any wait is 0."""
+
+    @property
+    def speed_factor(self) -> float:
+        return math.inf
+
+    def to_wall_s(self, dt_s: float) -> float:
+        return 0.0
+
     async def advance(self, dt_s: float) -> None:
         """Move time forward by ``dt_s``, waking every sleeper whose deadline passes, in order,
         letting each run until it next waits (so a periodic task ticks once per period)."""
@@ -128,8 +155,9 @@ class ManualClock:
 
 async def clock_timeout(clock: Clock, awaitable: Awaitable[T], timeout_s: float) -> T:
     """Await ``awaitable`` for at most ``timeout_s`` seconds of ``clock`` time; raise
-    ``TimeoutError`` otherwise. With a real clock this is ``asyncio.timeout`` in wall seconds."""
-    if isinstance(clock, RealClock) or not isinstance(clock, ManualClock):
+    ``TimeoutError`` otherwise. With a wall-paced clock this is ``asyncio.timeout`` in wall
+    seconds; with a driven one (manual, lockstep) a race against a sleep on the clock."""
+    if clock.paced_by_wall:
         async with asyncio.timeout(clock.to_wall_s(timeout_s)):
             return await awaitable
     task = asyncio.ensure_future(awaitable)

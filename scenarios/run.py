@@ -58,7 +58,8 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
 
             # writes DIR/tlogs/ itself; its metrics add vehicles_lost, offboard_dropouts, ...
             kw = {} if sitl_options is None else {"options": sitl_options}
-            result = run_sitl(scenario, stage, speed_factor=speed_factor, progress=progress.update, **kw)
+            result = run_sitl(scenario, stage, speed_factor=speed_factor, progress=progress.update,
+                              record_path=record_path, **kw)
         recorder = result.recorder
         progress.update(scenario.duration_s)
         progress.close()

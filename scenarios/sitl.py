@@ -97,23 +97,27 @@ class ScenarioClockSource:
         self.source.close()
 
 
-def _make_source(scenario: Scenario) -> ScenarioClockSource | None:
-    if scenario.operator.get("kind", "none") == "none":
-        return None
-    from vr_input import make_source
-    return ScenarioClockSource(make_source(scenario.operator, environment=scenario.environment, seed=scenario.seed))
+def _make_source(scenario: Scenario, record_path: Path | None = None) -> ScenarioClockSource | None:
+    """The scenario's operator on the scenario's clock; with ``record_path`` its samples are
+    recorded there (scenario time, as the kinematic backend records them: either backend replays it)."""
+    from scenarios.kinematic import make_operator
+
+    source = make_operator(scenario, record_path)
+    return ScenarioClockSource(source) if source is not None else None
 
 
 def run_sitl(scenario: Scenario, out_dir: Path, *, speed_factor: float = 1.0,
-             progress: Callable[[float], None] | None = None, options: SitlOptions = SitlOptions()) -> SitlResult:
-    """Fly ``scenario`` on simulated vehicles; blocking (runs its own event loop)."""
+             progress: Callable[[float], None] | None = None, options: SitlOptions = SitlOptions(),
+             record_path: Path | None = None) -> SitlResult:
+    """Fly ``scenario`` on simulated vehicles; blocking (runs its own event loop). ``record_path``
+    records the operator's controller samples (JSONL, scenario time; ``operator.kind = "replay"``)."""
     return asyncio.run(run_sitl_async(scenario, Path(out_dir), speed_factor=speed_factor, progress=progress,
-                                      options=options))
+                                      options=options, record_path=record_path))
 
 
 async def run_sitl_async(scenario: Scenario, out_dir: Path, *, speed_factor: float = 1.0,
                          progress: Callable[[float], None] | None = None,
-                         options: SitlOptions = SitlOptions()) -> SitlResult:
+                         options: SitlOptions = SitlOptions(), record_path: Path | None = None) -> SitlResult:
     n = scenario.n_agents
     if n > 254:
         raise SitlBringUpError(f"vehicles.count = {n}: the sitl backend runs at most 254 vehicles (MAVLink sysids)")
@@ -141,7 +145,7 @@ async def run_sitl_async(scenario: Scenario, out_dir: Path, *, speed_factor: flo
     warm.record(0.0, np.array([[0.0, 0.0, -20.0], [3.0, 0.0, -20.0]]), np.array([[1.0, 0, 0], [1.0, 0, 0]]),
                 np.ones(2, dtype=bool), np.zeros(3), 0.0, autonomy_share=1.0)
     warm.summary(steps=1, duration_s=0.1)
-    source = _make_source(scenario)
+    source = _make_source(scenario, record_path)
     bring_up: dict[str, str] = {}
     vehicles = VehiclesProcess(spec, ready_timeout_s=max(30.0, 2.0 * n), stderr_path=out_dir / "vehicles.log")
     try:
@@ -261,7 +265,7 @@ async def _fly(gcs: Gcs, scenario: Scenario, recorder: MetricsRecorder, bring_up
         "speed_factor_achieved": round(swarm_s / max(1e-9, cost1[0] - cost0[0]), 3),
         "cpu_s_per_sim_s_gcs": round((cost1[1] - cost0[1]) / swarm_s, 4),
         "cpu_s_per_sim_s_vehicles": round((cost1[2] - cost0[2]) / swarm_s, 4),
-        "tick_compute_ms_median": round(1e3 * float(np.median(gcs.loop.tick_compute_s)), 3),
+        "tick_compute_ms_median": round(1e3 * float(np.median(gcs.loop.tick_costs.recent()[0])), 3),
         "bring_up": dict(bring_up),
         "bring_up_wall_s": round(time.monotonic() - wall0, 3),
         "tlogs": "tlogs/",

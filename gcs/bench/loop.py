@@ -108,7 +108,7 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
 
             await gcs.clock.sleep(1.0)  # let the swarm settle into its rhythm
             gcs.link.send_hook = on_send
-            ticks_from = len(loop.tick_compute_s)
+            ticks_from = loop.tick_costs.count
             sent0 = gcs.link.setpoints_sent
             per0 = _sent_per_vehicle(gcs)
             rx0, tx0 = gcs.link.rx_messages, gcs.link.tx_messages
@@ -120,8 +120,7 @@ async def _measure(n: int, fly_s: float, offset: int) -> dict[str, float]:
             sent1 = gcs.link.setpoints_sent
             per1 = _sent_per_vehicle(gcs)
             rx1, tx1 = gcs.link.rx_messages, gcs.link.tx_messages
-            ticks = np.array(loop.tick_compute_s[ticks_from:])
-            ticks_cpu = np.array(loop.tick_cpu_s[ticks_from:])
+            ticks, ticks_cpu = loop.tick_costs.since(ticks_from)
             members = int(gcs.snapshot().members.sum()) if gcs.snapshot() is not None else 0
             await gcs.land_all()
     period = 1.0 / RATE_HZ

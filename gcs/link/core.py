@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import math
 import time
 from collections.abc import Callable, Coroutine, Iterator
 from typing import Any
@@ -113,8 +112,9 @@ class LinkCore:
     def ack_timeout(self, timeout_s: float | None) -> float:
         """A reply timeout on the clock, never shorter than ``command_timeout_min_wall_s`` of wall time."""
         t = self.config.command_timeout_s if timeout_s is None else timeout_s
-        k = self.clock.speed_factor
-        return max(t, self.config.command_timeout_min_wall_s * k) if math.isfinite(k) else t
+        # (only a wall-paced clock runs on while a starved vehicle process falls behind it; a driven
+        # one, lockstep, waits for the vehicles)
+        return max(t, self.config.command_timeout_min_wall_s * self.clock.speed_factor) if self.clock.paced_by_wall else t
 
     # ------------------------------------------------------------------ expectations
     @contextlib.contextmanager

@@ -110,9 +110,7 @@ class _Replies:
 
 
 def _timeout(link: Link, t_s: float) -> float:
-    clock, cfg = link.clock, link.config
-    k = clock.speed_factor
-    return max(t_s, cfg.command_timeout_min_wall_s * k) if math.isfinite(k) else t_s
+    return link.core.ack_timeout(t_s)
 
 
 async def _next(link: Link, replies: _Replies, timeout_s: float) -> Any:

@@ -1,6 +1,9 @@
 """``LockstepClock``: the GCS's clock, shared with the vehicle processes, never late.
 
-A ``ManualClock`` whose time is moved by its own driver task instead of a test. The driver
+A ``DrivenClock`` (gcs/clock.py) whose time is moved by its own driver task. Its pace is honest:
+``speed_factor`` is the ceiling (time never runs faster than that many times the wall clock),
+``to_wall_s(dt)`` the least wall time ``dt`` takes (``dt / speed_factor``; it may take longer,
+when the box is slow), and it is not ``paced_by_wall``, so waits on it are on its own time. The driver
 takes the earliest deadline any task sleeps until (the loop tick, the offboard timer, a command
 timeout; at most ``max_step_s`` ahead), grants it to every vehicle process whose next physics
 step falls before it (``px4_contract.lockstep``: GRANT, then wait for DONE), lets the telemetry
@@ -31,7 +34,7 @@ import math
 import socket
 from dataclasses import dataclass
 
-from gcs.clock import ManualClock
+from gcs.clock import DrivenClock
 from px4_contract.lockstep import CLOCK_WAIT_WALL_S, Kind, decode, encode
 
 __all__ = ["LockstepClock"]
@@ -49,7 +52,7 @@ class _Member:
     pending: int | None = None  # seq of the grant it has not answered yet
 
 
-class LockstepClock(ManualClock):
+class LockstepClock(DrivenClock):
     def __init__(self, speed_factor: float, *, host: str = "127.0.0.1", port: int = 0,
                  max_step_s: float = 0.05, wait_wall_s: float = CLOCK_WAIT_WALL_S) -> None:
         if not (math.isfinite(speed_factor) and speed_factor > 0):
@@ -71,6 +74,15 @@ class LockstepClock(ManualClock):
         self.wait_wall_s_total = 0.0  # wall time spent waiting for the vehicles
         self.wall_start_s = math.nan
         self.errors = 0
+
+    @property
+    def speed_factor(self) -> float:
+        """The ceiling: simulated time never runs faster than this many times the wall clock."""
+        return self.max_speed_factor
+
+    def to_wall_s(self, dt_s: float) -> float:
+        """The least wall time ``dt_s`` of this clock can take (more when the CPUs are short)."""
+        return max(0.0, dt_s) / self.max_speed_factor
 
     # ---------------------------------------------------------------- life cycle
     async def start(self) -> None:

@@ -25,6 +25,7 @@ from gcs.loop._tick_kernel import select_rows
 from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
+from gcs.loop.tick_costs import TickCosts
 from gcs.loop.ticklog import TickLog
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
@@ -113,8 +114,8 @@ class SwarmLoop:
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
-        self.tick_compute_s: list[float] = []  # wall time per tick, for benchmarks
-        self.tick_cpu_s: list[float] = []  # CPU time per tick (what the tick costs, whatever else runs)
+        # wall and CPU time per tick (CPU: what the tick costs, whatever else runs), bounded
+        self.tick_costs = TickCosts()
         self.late_ticks = 0
         self.source_errors = 0
         self.tick_errors = 0
@@ -339,8 +340,7 @@ class SwarmLoop:
                        "pos_ned": np.round(np.nan_to_num(fleet.pos_ned), 3).tolist(),
                        "vel_ned": np.round(np.nan_to_num(fleet.vel_ned), 3).tolist()})
         self._tick += 1
-        self.tick_compute_s.append(time.perf_counter() - wall0)
-        self.tick_cpu_s.append(time.thread_time() - cpu0)
+        self.tick_costs.add(time.perf_counter() - wall0, time.thread_time() - cpu0)
         self._snapshot = snap
         self._new_snapshot.set()
         for listener in self.tick_listeners:

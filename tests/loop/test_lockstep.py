@@ -12,6 +12,7 @@ import socket
 import numpy as np
 import pytest
 
+from gcs.clock import ManualClock, RealClock, clock_timeout
 from gcs.frames import GeoPoint
 from gcs.link import LinkConfig
 from gcs.loop import Gcs, GcsConfig
@@ -97,6 +98,21 @@ async def test_clock_never_runs_faster_than_its_speed_factor() -> None:
         wall0 = loop.time()
         await clock.sleep(1.0)
         assert loop.time() - wall0 >= 0.09  # 1 s at 10x is at least 0.1 s of wall time (grain 0.01)
+
+
+async def test_the_clock_says_its_pace_and_waits_on_its_own_time() -> None:
+    """Its own semantics, not a unit-test clock's: speed_factor is the ceiling, to_wall_s the least
+    wall time a wait takes at it, and a timeout on it is measured on it (no member stalls it here)."""
+    clock = LockstepClock(20.0)
+    assert clock.speed_factor == 20.0 and clock.to_wall_s(2.0) == pytest.approx(0.1)
+    assert not clock.paced_by_wall and ManualClock().to_wall_s(2.0) == 0.0 and RealClock(4.0).paced_by_wall
+    async with clock:
+        loop = asyncio.get_running_loop()
+        never: asyncio.Future[None] = loop.create_future()
+        t0, wall0 = clock.now(), loop.time()
+        with pytest.raises(TimeoutError, match="within 1.0 s of clock time"):
+            await clock_timeout(clock, never, 1.0)
+        assert clock.now() - t0 >= 1.0 - 1e-9 and loop.time() - wall0 >= clock.to_wall_s(1.0) - 0.01
 
 
 @pytest.mark.parametrize("model", ["point", "f450"])

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from scenarios.sitl import SitlOptions
+from vr_input.replay import load_recording
 from scenarios.run import execute
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,10 +44,19 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offse
     import numpy as np
 
     out = tmp_path / "pulse-sitl"
+    recording = tmp_path / "pulse.jsonl"  # --record on the sitl backend: the operator, on the scenario's clock
     execute(ROOT / "scenarios" / "pulse.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 30.0, "operator.times_s": [10.0],
                        "operator.amplitudes_m": [8.0], "operator.widths_s": [8.0]},
-            speed_factor=5.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False)
+            speed_factor=5.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False,
+            record_path=recording)
+    header, times, _walls, pairs = load_recording(recording)
+    # sampled from the first tick with swarm members (the OFFBOARD switch takes a second or two of
+    # the scenario's clock) to the end, every tick
+    assert header["source"].startswith("pulse") and 0.0 <= times[0] < 3.0 and 29.5 < times[-1] <= 30.1, times[::50]
+    assert np.allclose(np.diff(times), 0.1, atol=1e-6), np.diff(times).max()
+    pushed = [t for t, pair in zip(times, pairs, strict=True) if pair.right.active_weight > 0]
+    assert pushed and 9.5 <= pushed[0] <= 10.8 and 17.0 <= pushed[-1] <= 18.5, (pushed[0], pushed[-1])
     ts = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     on = np.abs(ts["u_e"]) > 1e-6
     assert on.any()

@@ -10,6 +10,7 @@ timestamp is dropped and counted.
 from __future__ import annotations
 
 import asyncio
+import errno
 import hashlib
 import struct
 import time
@@ -36,6 +37,9 @@ class DropCounters:
     bad_setpoint: int = 0     # NaN / out of range / meaningless setpoint
     not_for_us: int = 0       # addressed to another system
     unknown: int = 0          # message ids we do not know or handle
+    # socket errors on send or receive (ICMP port unreachable while no GCS listens, ENOBUFS, ...):
+    # nothing is lost to the decoder, but a vehicle that cannot reach its GCS must be able to say so
+    socket_errors: int = 0
     by_kind: dict = field(default_factory=dict)
 
     def total(self) -> int:
@@ -109,8 +113,11 @@ class MavLink(asyncio.DatagramProtocol):
     def connection_made(self, transport) -> None:
         self.transport = transport
 
-    def error_received(self, exc) -> None:   # ICMP port unreachable while nobody listens
-        pass
+    def error_received(self, exc) -> None:   # ICMP port unreachable while nobody listens, a failed send
+        self.counters.socket_errors += 1
+        name = getattr(exc, "errno", None)
+        key = f"socket_errno_{name}" if name is not None else "socket_error"
+        self.counters.by_kind[key] = self.counters.by_kind.get(key, 0) + 1
 
     def datagram_received(self, data: bytes, addr) -> None:
         parser = self._parsers.get(addr)
@@ -163,8 +170,11 @@ class MavLink(asyncio.DatagramProtocol):
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 return
-            except OSError:      # ICMP port unreachable reported on the socket
-                return
+            except OSError as exc:      # ICMP port unreachable reported on the socket
+                self.error_received(exc)
+                if exc.errno in (errno.EBADF, errno.ENOTSOCK):  # closed under us: nothing more to read
+                    return
+                continue  # the error is consumed; what is queued behind it is still there
             self.datagram_received(data, addr)
 
     # ---- sending -----------------------------------------------------------------------

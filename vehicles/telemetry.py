@@ -168,7 +168,8 @@ def _sys_status(v: TelemetrySource):
     i = v.slot
     return M.MAVLink_sys_status_message(
         int(SENSORS), int(SENSORS), int(SENSORS), 200, int(b.voltage_v[i] * 1000), int(b.current_a[i] * 100),
-        int(b.soc[i] * 100), 0, min(65535, v.world.counters[i].total()), 0, 0, 0, 0)
+        int(b.soc[i] * 100), 0, min(65535, v.world.counters[i].total()),
+        min(65535, v.world.counters[i].socket_errors), 0, 0, 0)  # errors_count1: socket errors
 
 
 def _extended_sys_state(v: TelemetrySource):

@@ -293,3 +293,22 @@ def test_px4_telemetry_profile_streams_at_px4_rates(port_offset):
             assert 20 <= counts["LOCAL_POSITION_NED"] / sim <= 35    # PX4 onboard: 30 Hz
         client.transport.close()
     run(body())
+
+
+def test_socket_errors_are_counted_and_reported(port_offset):
+    """A datagram the socket refuses (here one too big for UDP: EMSGSIZE) is counted, not dropped
+    silently, and SYS_STATUS reports the count (errors_count1)."""
+    async def body():
+        fleet, client = await start(port_offset)
+        try:
+            link = next(iter(fleet.vehicle(1).links()))
+            before = link.counters.socket_errors
+            link.send_bytes(b"\0" * 70_000)
+            assert link.counters.socket_errors == before + 1
+            assert any(k.startswith("socket_errno_") for k in link.counters.by_kind), link.counters.by_kind
+            status = await client.wait_for(lambda m: m.get_type() == "SYS_STATUS" and m.errors_count1 > before, 10.0)
+            assert status.errors_count1 == before + 1
+        finally:
+            await fleet.stop()
+            client.transport.close()
+    run(body())

@@ -1,7 +1,8 @@
 """Faults on the wire, as wrappers around the link's endpoint factory (composition, no ``if``s in
 the link): delay with jitter, duplicated datagrams, reordered datagrams, and a spy that records
-which commands went out, and seeded loss that does not depend on how datagrams interleave. Each wraps another ``EndpointFactory`` (default: the real UDP one), so
-they stack with each other and with ``gcs.link.transport.LossyEndpointFactory``.
+which commands went out, and seeded loss that does not depend on how datagrams interleave: the
+one fault-injection stack of the project (the link ships none). Each wraps another
+``EndpointFactory`` (default: the real UDP one), so they stack with each other.
 
 Delays are in wall-clock seconds (the sockets know nothing of the simulation's speed factor):
 the fault runner divides simulated delays by the speed factor before building these.
@@ -188,9 +189,8 @@ class CommandSpyFactory(_Factory):
 
 
 class SeededLossEndpointFactory(_Factory):
-    """Drops each datagram with probability ``loss_rx`` (in) or ``loss_tx`` (out), like
-    ``gcs.link.transport.LossyEndpointFactory``, but with one random stream per direction and
-    peer, the peer named by its port relative to the endpoint's (14580+i against 14540 on the API
+    """Drops each datagram with probability ``loss_rx`` (in) or ``loss_tx`` (out), with one random
+    stream per direction and peer, the peer named by its port relative to the endpoint's (14580+i against 14540 on the API
     link: ``40 + i`` whatever the port offset). The k-th datagram between the GCS and vehicle i
     therefore has the same fate in every run with the same ``seed``, however the datagrams of
     different vehicles interleave in time and whichever port block the run got. The rates are

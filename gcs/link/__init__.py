@@ -5,8 +5,8 @@ from gcs.link.codec import Codec, SigningConfig
 from gcs.link.enums import CommandOutcome, MavCmd, MavLandedState, MavResult, MsgId
 from gcs.link.fleet import Fleet
 from gcs.link.link import CommandResult, EventKind, Link, LinkConfig, LinkEvent
-from gcs.link.transport import LossyEndpointFactory, PortRole, open_udp_endpoint
+from gcs.link.transport import PortRole, open_udp_endpoint
 
 __all__ = ["Codec", "CommandOutcome", "CommandResult", "EventKind", "Fleet", "Link", "LinkConfig", "LinkEvent",
-           "LossyEndpointFactory", "MavCmd", "MavLandedState", "MavResult", "MsgId", "PortRole", "SigningConfig",
+           "MavCmd", "MavLandedState", "MavResult", "MsgId", "PortRole", "SigningConfig",
            "open_udp_endpoint"]

@@ -2,20 +2,19 @@
 
 An :class:`Endpoint` is one bound UDP socket with a role (the API/offboard ports 14540..14549 or
 the GCS port 14550). It hands every datagram to a handler and sends to any address. Tests wrap
-endpoints (``LossyEndpointFactory``) to drop packets; the link never knows.
+endpoints to inject faults (gcs/chaos/wire.py: loss, delay, duplicates, reordering); the link never knows.
 """
 
 from __future__ import annotations
 
 import asyncio
 import enum
-import random
 import select
 import socket
 from collections.abc import Awaitable, Callable
 from typing import Protocol
 
-__all__ = ["Address", "DatagramHandler", "Endpoint", "EndpointFactory", "LossyEndpointFactory", "PortRole",
+__all__ = ["Address", "DatagramHandler", "Endpoint", "EndpointFactory", "PortRole",
            "UdpEndpoint", "drain_ready", "open_udp_endpoint"]
 
 Address = tuple[str, int]
@@ -157,60 +156,3 @@ async def open_udp_endpoint(host: str, port: int, role: PortRole, handler: Datag
         sock.close()
         raise
     return UdpEndpoint(sock, role, handler)
-
-
-class _LossyEndpoint:
-    def __init__(self, inner: Endpoint, factory: LossyEndpointFactory) -> None:
-        self._inner = inner
-        self._factory = factory  # its loss_tx is read per datagram, so a test can change it mid-flight
-        self.dropped_tx = 0
-
-    @property
-    def port(self) -> int:
-        return self._inner.port
-
-    @property
-    def role(self) -> PortRole:
-        return self._inner.role
-
-    def sendto(self, data: bytes, addr: Address) -> None:
-        if self._factory.rng.random() < self._factory.loss_tx:
-            self.dropped_tx += 1
-            return
-        self._inner.sendto(data, addr)
-
-    def close(self) -> None:
-        self._inner.close()
-
-
-class LossyEndpointFactory:
-    """Wraps another factory so that each datagram is dropped with the given probabilities, in
-    each direction, independently (seeded). ``loss_rx``/``loss_tx`` may be changed at any time."""
-
-    def __init__(self, loss_rx: float, loss_tx: float, *, seed: int = 0,
-                 inner: EndpointFactory = open_udp_endpoint) -> None:
-        self.loss_rx = loss_rx
-        self.loss_tx = loss_tx
-        self.rng = random.Random(seed)
-        self._inner = inner
-        self.dropped_rx = 0
-        self.endpoints: list[_LossyEndpoint] = []
-
-    async def __call__(self, host: str, port: int, role: PortRole, handler: DatagramHandler) -> Endpoint:
-        outer: list[_LossyEndpoint] = []
-
-        def lossy_handler(data: bytes, addr: Address, _ep: Endpoint) -> None:
-            if self.rng.random() < self.loss_rx:
-                self.dropped_rx += 1
-                return
-            handler(data, addr, outer[0])
-
-        inner = await self._inner(host, port, role, lossy_handler)
-        wrapped = _LossyEndpoint(inner, self)
-        outer.append(wrapped)
-        self.endpoints.append(wrapped)
-        return wrapped
-
-    @property
-    def dropped_tx(self) -> int:
-        return sum(e.dropped_tx for e in self.endpoints)

@@ -8,7 +8,6 @@ import statistics
 
 import numpy as np
 import pytest
-from scripted_peer import Script, ScriptedPeer
 
 from gcs.clock import RealClock
 from gcs.frames import GeoPoint, ned_to_geodetic
@@ -17,9 +16,10 @@ from gcs.link import (
     EventKind,
     Link,
     LinkConfig,
-    LossyEndpointFactory,
     MavResult,
 )
+from gcs.chaos.scripted_peer import Script, ScriptedPeer
+from gcs.chaos.wire import SeededLossEndpointFactory
 from gcs.link.enums import MavCmd
 from px4_contract import FlightMode
 
@@ -170,7 +170,7 @@ async def test_offboard_stream_rate_and_frame() -> None:
 
 
 async def test_packet_loss_estimated_from_sequence_gaps_through_a_lossy_wrapper() -> None:
-    lossy = LossyEndpointFactory(loss_rx=0.3, loss_tx=0.0, seed=1)
+    lossy = SeededLossEndpointFactory(loss_rx=0.3, loss_tx=0.0, seed=1)
     async with Link(config(), clock=RealClock(FAST), reference=REF, endpoint_factory=lossy) as link:
         p = await peer(link, 8, heartbeat_s=0.01)
         try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.chaos.hostile_peer import HostilePeer
+from gcs.chaos.scripted_peer import ScriptedPeer
 from gcs.chaos.recorder import Recorder, classify, fill_outcome, settle
 from gcs.chaos.rig import REF, FaultOutcome, Rig, bring_up, chaos_environment, land, open_gcs, running_vehicles
 from gcs.loop import LoopSnapshot
@@ -19,8 +19,8 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
     n_real = rig.n - 1
     async with running_vehicles(rig, offset, count=n_real):
         hostile_id = rig.n
-        peer = HostilePeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
-                           period_s=0.1 / rig.speed_factor)
+        peer = ScriptedPeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
+                            heartbeat_s=0.1 / rig.speed_factor, full_telemetry=True)
         try:
             # the hostile peer is no PX4 (it answers no parameters and takes no fence): its pre-flight
             # refusal is overridden, as an operator would, so that it can fly with the others
@@ -66,7 +66,7 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 o.extra["member_ticks_while_bad"] = {k: fed_bad.count(k) for k in ("nan", "inf", "absurd")}
                 o.extra["bad_setpoint_ticks"] = len(bad_setpoints)
                 o.extra["hostile_reported"] = sorted(set(reported))[:6]
-                o.extra["hostile_setpoints_finite"] = bool(np.isfinite(np.array(peer.setpoints or [(0, 0, 0)])).all())
+                o.extra["hostile_setpoints_finite"] = bool(np.isfinite(np.array([(m.vx, m.vy, m.vz) for m in peer.setpoints] or [(0, 0, 0)])).all())
                 o.extra["telemetry_ok_by_phase"] = dict(zip(("good", "nan", "inf", "absurd", "good_again"), flags,
                                                              strict=True))
                 o.extra["landed"] = await land(gcs, [s for s in sysids if s != hostile_id])

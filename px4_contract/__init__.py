@@ -1,7 +1,8 @@
 """What PX4-like vehicles and the GCS link agree on, outside the MAVLink wire itself.
 
-A stdlib-only leaf: PX4 custom-mode encoding, the SITL port table, the default home and the
-parameter table (names, types, defaults, PX4's bytewise int32 encoding). Both ``vehicles/`` and
+A stdlib-only leaf: PX4 custom-mode encoding, the SITL port table, the default home, the
+parameter table (names, types, defaults, PX4's bytewise int32 encoding), the MAVLink enum values
+both sides use (``mavlink_enums``) and the mission item (``mission.MissionItem``). Both ``vehicles/`` and
 ``gcs/link`` import this; it imports neither.
 """
 

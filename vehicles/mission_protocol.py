@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 from px4_contract.mavlink_enums import MavMissionResult, MavMissionType
+from px4_contract.mission import MissionItem  # the wire's item, shared with the GCS
 
 RETRY_TIMEOUT_S = 0.25
 PROTOCOL_TIMEOUT_S = 5.0
@@ -31,25 +32,6 @@ MAX_ITEMS = {MavMissionType.MISSION: 1000, MavMissionType.FENCE: 256, MavMission
 PLAN_TYPES = (MavMissionType.MISSION, MavMissionType.FENCE, MavMissionType.RALLY)
 
 Partner = tuple[int, int]  # (sysid, compid) of the client
-
-
-@dataclass(frozen=True, slots=True)
-class MissionItem:
-    """One MISSION_ITEM_INT as stored (x, y: degrees * 1e7 in global frames; z: metres)."""
-
-    seq: int
-    frame: int
-    command: int
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    mission_type: int = MavMissionType.MISSION
-    current: int = 0
-    autocontinue: int = 1
 
 
 @dataclass(frozen=True, slots=True)

@@ -252,7 +252,5 @@ def _item_from(msg) -> MissionItem:
             x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
         else:
             x, y = int(round(msg.x * 1e4)), int(round(msg.y * 1e4))
-    return MissionItem(int(msg.seq), int(msg.frame), int(msg.command), float(msg.param1), float(msg.param2),
-                       float(msg.param3), float(msg.param4), int(x), int(y), float(msg.z),
-                       int(getattr(msg, "mission_type", 0)), int(msg.current), int(msg.autocontinue))
+    return MissionItem.from_message(msg, x=int(x), y=int(y))
 

@@ -27,11 +27,12 @@ from gcs.clock import clock_timeout
 from gcs.frames import GeoPoint, ned_to_geodetic
 from gcs.link.enums import MavComponent
 from px4_contract.mavlink_enums import MavCmd, MavFrame, MavMissionResult, MavMissionType
+from px4_contract.mission import MissionItem
 
 if TYPE_CHECKING:
     from gcs.link import Link
 
-__all__ = ["MissionTransferError", "PlanItem", "TransferResult", "clear", "download", "fence_box_items", "upload"]
+__all__ = ["MissionTransferError", "MissionItem", "TransferResult", "clear", "download", "fence_box_items", "upload"]
 
 DEFAULT_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
@@ -41,22 +42,6 @@ _REQUEST = mavlink.MAVLINK_MSG_ID_MISSION_REQUEST
 _ACK = mavlink.MAVLINK_MSG_ID_MISSION_ACK
 _COUNT = mavlink.MAVLINK_MSG_ID_MISSION_COUNT
 _ITEM_INT = mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT
-
-
-@dataclass(frozen=True, slots=True)
-class PlanItem:
-    """One MISSION_ITEM_INT without its sequence number (x, y: degrees * 1e7 in global frames)."""
-
-    command: int
-    frame: int = MavFrame.GLOBAL_INT
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    autocontinue: int = 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,13 +105,13 @@ async def _next(link: Link, replies: _Replies, timeout_s: float) -> Any:
         return None
 
 
-def _item_msg(sysid: int, seq: int, item: PlanItem, mission_type: int) -> mavlink.MAVLink_message:
+def _item_msg(sysid: int, seq: int, item: MissionItem, mission_type: int) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_mission_item_int_message(
         sysid, MavComponent.AUTOPILOT1, seq, int(item.frame), int(item.command), 0, item.autocontinue,
         item.param1, item.param2, item.param3, item.param4, int(item.x), int(item.y), float(item.z), mission_type)
 
 
-async def upload(link: Link, sysid: int, mission_type: MavMissionType, items: Sequence[PlanItem], *,
+async def upload(link: Link, sysid: int, mission_type: MavMissionType, items: Sequence[MissionItem], *,
                  timeout_s: float = DEFAULT_TIMEOUT_S, retries: int = RETRIES) -> TransferResult:
     """MISSION_COUNT, then each MISSION_ITEM_INT the vehicle asks for, until its MISSION_ACK."""
     mt = int(mission_type)
@@ -167,10 +152,10 @@ async def upload(link: Link, sysid: int, mission_type: MavMissionType, items: Se
 
 
 async def download(link: Link, sysid: int, mission_type: MavMissionType, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-                   retries: int = RETRIES) -> list[PlanItem]:
+                   retries: int = RETRIES) -> list[MissionItem]:
     """MISSION_REQUEST_LIST, MISSION_COUNT, MISSION_REQUEST_INT for each item, MISSION_ACK."""
     mt = int(mission_type)
-    items: list[PlanItem] = []
+    items: list[MissionItem] = []
     with _Replies(link, sysid, mt, (_COUNT, _ITEM_INT, _ACK)) as replies:
         request = mavlink.MAVLink_mission_request_list_message(sysid, MavComponent.AUTOPILOT1, mt)
         count: int | None = None
@@ -189,10 +174,7 @@ async def download(link: Link, sysid: int, mission_type: MavMissionType, *, time
             if mid == _COUNT and count is None:
                 count = int(msg.count)
             elif mid == _ITEM_INT and count is not None and int(msg.seq) == len(items):
-                m = msg
-                items.append(PlanItem(int(m.command), int(m.frame), float(m.param1), float(m.param2),
-                                      float(m.param3), float(m.param4), int(m.x), int(m.y), float(m.z),
-                                      int(m.autocontinue)))
+                items.append(MissionItem.from_message(msg))
             else:
                 continue  # a duplicate or out of order: the request below asks again
             misses = 0
@@ -219,13 +201,13 @@ async def clear(link: Link, sysid: int, mission_type: MavMissionType, *, timeout
     return TransferResult(sysid, mission_type, None, f"after {retries} retries")
 
 
-def fence_box_items(min_ned: np.ndarray, max_ned: np.ndarray, reference: GeoPoint) -> list[PlanItem]:
+def fence_box_items(min_ned: np.ndarray, max_ned: np.ndarray, reference: GeoPoint) -> list[MissionItem]:
     """The horizontal box [min, max] of world NED as one inclusion polygon (four vertices, in
     order round the box), in degrees * 1e7 around ``reference``. PX4's fence polygons have no
     altitude: the ceiling goes to GF_MAX_VER_DIST."""
     lo, hi = np.asarray(min_ned, dtype=float), np.asarray(max_ned, dtype=float)
     corners = np.array([[lo[0], lo[1], 0.0], [hi[0], lo[1], 0.0], [hi[0], hi[1], 0.0], [lo[0], hi[1], 0.0]])
     lat, lon, _ = ned_to_geodetic(corners, reference)
-    return [PlanItem(MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, MavFrame.GLOBAL_INT, 4.0,
+    return [MissionItem(MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, MavFrame.GLOBAL_INT, 4.0,
                      x=int(round(float(la) * 1e7)), y=int(round(float(lo_) * 1e7)))
             for la, lo_ in zip(lat, lon, strict=True)]

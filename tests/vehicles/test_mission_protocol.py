@@ -16,7 +16,7 @@ MISSION = MavMissionType.MISSION
 
 
 def item(seq: int, mtype: int = MISSION, command: int = MavCmd.NAV_WAYPOINT) -> MissionItem:
-    return MissionItem(seq, 6, command, x=473977420 + seq, y=85455940, z=5.0, mission_type=mtype)
+    return MissionItem(command, 6, x=473977420 + seq, y=85455940, z=5.0, seq=seq, mission_type=mtype)
 
 
 def upload(server: MissionServer, items: list[MissionItem], mtype: int = MISSION, t0: float = 0.0) -> list:

@@ -72,3 +72,23 @@ def test_params_and_home() -> None:
     assert Home.parse("47.397742, 8.545594, 488") == DEFAULT_HOME
     with pytest.raises(ValueError, match="expected LAT,LON,ALT, got '1,2'"):
         Home.parse("1,2")
+
+
+def test_a_mission_item_crosses_the_wire_as_one_shape() -> None:
+    """The GCS packs a px4_contract MissionItem, the vehicle reads the same MissionItem back (seq
+    and plan type as sent): one definition of the fields on both sides."""
+    import dataclasses
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from gcs.link.mission import _item_msg
+    from px4_contract.mavlink_enums import MavCmd, MavFrame, MavMissionType
+    from px4_contract.mission import MissionItem
+    from vehicles.mission_service import _item_from
+
+    item = MissionItem(MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL_RELATIVE_ALT_INT, param1=2.0, param4=90.0,
+                       x=473977420, y=85455940, z=12.5)
+    sent = _item_msg(3, 7, item, int(MavMissionType.FENCE))
+    wire = sent.pack(mavlink.MAVLink(None, srcSystem=245, srcComponent=190))
+    (got,) = mavlink.MAVLink(None).parse_buffer(wire)
+    assert _item_from(got) == dataclasses.replace(item, seq=7, mission_type=int(MavMissionType.FENCE))

@@ -12,6 +12,7 @@ BENCHES: dict[str, str] = {
     "console": "gcs.bench.console",
     "loop": "gcs.bench.loop",
     "vr": "vr_input.bench",
+    "desired": "gcs.bench.desired",  # not a timing: how long d_i is (docs/maths.md quotes its table)
 }
 
 

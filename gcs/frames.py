@@ -178,9 +178,6 @@ class LocalFrameAlignment:
     def pos_to_local(self, pos_world_ned: np.ndarray) -> np.ndarray:
         return (np.asarray(pos_world_ned, dtype=float) - self.offset_ned) @ self.rotation
 
-    def vel_to_local(self, vel_world_ned: np.ndarray) -> np.ndarray:
-        return np.asarray(vel_world_ned, dtype=float) @ self.rotation
-
     def yaw_to_local_rad(self, yaw_world_rad: float) -> float:
         """A heading in the world frame expressed in the vehicle's frame (the small rotation of
         north between the two tangent planes, about the local down axis)."""

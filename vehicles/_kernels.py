@@ -130,10 +130,6 @@ def control_step(pos, vel, pos_sp, vel_ff, z_up, flying, yaw_sp, gains, vel_int,
         out_thrust[i] = mag
 
 
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 @njit(cache=True)
 def _body_z(roll, pitch, yaw):
     """The body z axis in NED for ZYX Euler angles (third column of body-to-world)."""

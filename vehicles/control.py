@@ -135,7 +135,3 @@ def thrust_to_attitude(thr_ned: np.ndarray, yaw_sp_rad: np.ndarray):
     roll = np.arctan2(body_y[:, 2], body_z[:, 2])
     pitch = -np.arcsin(np.clip(body_x[:, 2], -1.0, 1.0))
     return roll, pitch, yaw_sp_rad, mag
-
-
-def wrap_pi(angle):
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi

@@ -1,6 +1,7 @@
 """How long is d_i? The scale alpha*u_i is added to, with and without normalisation.
 
-``python -m gcs.bench.desired`` flies free-space swarms (random starts in a ball, the
+``swarmgcs bench desired`` (or ``python -m gcs.bench.desired [--n ...] [--steps S] [--seeds K]``)
+flies free-space swarms (random starts in a ball, the
 parameters of Couzin et al. 2002) in a milling and a parallel configuration, with
 ``normalise_desired`` True (unit d_i, Couzin 2002) and False (the seed's raw sums of eqs.
 1-4), and prints over the second half of each run: the collective state reached (mean p_group,
@@ -12,6 +13,7 @@ quotes its table.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 
@@ -61,12 +63,16 @@ def _raw_lengths(params: CouzinParams, n: int, steps: int, seed: int) -> np.ndar
     return np.concatenate(lengths)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+QUICK_ARGV = ["--n", "16", "--steps", "600", "--seeds", "1"]  # swarmgcs bench desired --quick
+
+
+def main(quick: bool = False, argv: list[str] | None = None) -> int:
+    """The table (``argv``: this module's own options; ``quick``: one small run of each)."""
+    ap = argparse.ArgumentParser(prog="python -m gcs.bench.desired", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="+", default=[16, 100])
     ap.add_argument("--steps", type=int, default=3000, help="steps per run (tau = 0.1 s)")
     ap.add_argument("--seeds", type=int, default=3)
-    args = ap.parse_args(argv)
+    args = ap.parse_args(argv if argv is not None else QUICK_ARGV if quick else [])
     t0 = time.perf_counter()
     print("| N | zones | d_i | p_group | m_group | \\|d_i\\| p10 / p50 / p90 | "
           "share at \\|αu\\| = 1 | share at \\|αu\\| = 5 |")
@@ -91,4 +97,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(argv=sys.argv[1:]))

@@ -66,7 +66,6 @@ PRESETS: dict[str, dict[str, float]] = {
     "soft": {"K_n": 0.5, "K_e": 0.5, "K_d": 0.5, "B_n": 0.25, "B_e": 0.25, "B_d": 0.25},
     "stiff": {"K_n": 2.0, "K_e": 2.0, "K_d": 2.0, "B_n": 1.0, "B_e": 1.0, "B_d": 1.0},
 }
-PRESET_KEYS = ("milling", "parallel", "soft", "stiff")  # keys 1..4
 
 
 def field_value(settings: Settings, key: str) -> float:

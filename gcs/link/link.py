@@ -202,10 +202,6 @@ class Link:
         return self.offboard.setpoints_sent
 
     @property
-    def offboard_ticks(self) -> int:
-        return self.offboard.ticks
-
-    @property
     def offboard_late(self) -> int:
         return self.offboard.late
 

@@ -40,7 +40,8 @@ async def test_scene_then_frames_with_every_vehicle_at_20_hz_or_more(stack: Stac
     assert 0.0 <= f["metrics"]["p_group"] <= 1.0 and 0.0 <= f["metrics"]["m_group"] <= 1.0
     assert f["tuning"]["alpha"] == 2.0 and f["tuning"]["K"][0] == [1.0, 0.0, 0.0]
     assert f["link"]["vehicles"] == N_VEHICLES and 0 < f["link"]["ok"] <= N_VEHICLES
-    centroid = np.mean(np.array(v["pos_ned"]), axis=0)
+    # the centroid is the members' (all present vehicles' only when none is a member)
+    centroid = np.mean(np.array(v["pos_ned"])[np.array(v["member"], dtype=bool)], axis=0)
     assert np.allclose(f["centroid_ned"], centroid, atol=0.02)
     assert f["operator"]["kind"] == "webxr" and f["operator"]["calibration"]["scale"] == 10.0
     # rate: frames are numbered as the server builds them; 30 Hz nominal, >= 20 Hz required

@@ -82,6 +82,11 @@ class Commands:
         if command in MODE_CHANGING_COMMANDS and not _keeps_offboard(int(command), p):
             rec.mode_change_ours_until_s = max(rec.mode_change_ours_until_s,
                                                t0 + attempts * timeout_s + _HEARTBEAT_SLACK_S)
+            rec.leave_requests += 1
+        # a request for OFFBOARD that is accepted ends the window of every request to leave it
+        # sent before it (HOLD, then OFFBOARD 2 s later: a drop after that is no doing of ours)
+        asks_offboard = command == MavCmd.DO_SET_MODE and int(p[1]) == FlightMode.OFFBOARD.main
+        leaves_before = rec.leave_requests
 
         def matches(m: MAVLinkMessage) -> bool:
             # PX4 sends every ACK on all its links: a ground station's ACK is not ours
@@ -108,6 +113,8 @@ class Commands:
                         deadline = clock.now() + core.config.in_progress_timeout_s
                         continue
                     outcome = CommandOutcome.ACCEPTED if result == MavResult.ACCEPTED else CommandOutcome.REJECTED
+                    if outcome == CommandOutcome.ACCEPTED and asks_offboard and rec.leave_requests == leaves_before:
+                        rec.mode_change_ours_until_s = -math.inf
                     return CommandResult(sysid, int(command), outcome, result, attempt + 1, clock.now() - t0)
         return CommandResult(sysid, int(command), CommandOutcome.TIMEOUT, None, attempts, clock.now() - t0,
                              f"no COMMAND_ACK after {attempts} x {timeout_s} s")

@@ -142,6 +142,7 @@ class VehicleRecord:
     # until when a mode change out of OFFBOARD is this GCS's own doing (a LAND, RTL, HOLD, ... it
     # sent): such a change is no OFFBOARD loss. Link clock; -inf when nothing was asked
     mode_change_ours_until_s: float = -math.inf
+    leave_requests: int = 0  # mode-changing commands sent that may take it out of OFFBOARD
     statustext: deque[str] = field(default_factory=lambda: deque(maxlen=10))
     bad_messages: int = 0  # decoded but refused (values out of range)
     telemetry_bad_s: float = -math.inf  # when a LOCAL_POSITION_NED was last refused (non-finite, absurd)

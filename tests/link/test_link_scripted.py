@@ -228,17 +228,25 @@ async def test_leaving_offboard_is_a_loss_only_when_this_gcs_did_not_ask_for_it(
             assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.AUTO_LOITER, 5.0)
             assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND"]
             assert "AUTO_LOITER" in kinds(EventKind.MODE)
-            # asking for OFFBOARD is no request to leave it: a drop right after is a loss
+            # asking for OFFBOARD is no request to leave it, and it ends the HOLD's window: a
+            # vehicle sent HOLD, then OFFBOARD a moment later, that drops out of OFFBOARD has lost it
             rec = link.record(11)
             assert rec is not None
             hold_until_s = rec.mode_change_ours_until_s
-            assert math.isfinite(hold_until_s)
-            await link.clock.sleep_until(hold_until_s)  # the HOLD's window is over
+            assert hold_until_s > link.clock.now() + 2.0  # the HOLD's window is still open
             assert (await link.set_mode(11, FlightMode.OFFBOARD)).ok
             assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.OFFBOARD, 5.0)
-            assert rec.mode_change_ours_until_s == hold_until_s  # the OFFBOARD request marked nothing
+            assert rec.mode_change_ours_until_s == -math.inf  # closed by the accepted OFFBOARD
             p.custom_mode = int(FlightMode.AUTO_RTL)
             assert await _wait_for(lambda: len(kinds(EventKind.OFFBOARD_LOST)) == 2, 5.0)
+            assert link.clock.now() < hold_until_s  # reported inside what was the HOLD's window
             assert kinds(EventKind.OFFBOARD_LOST) == ["AUTO_LAND", "AUTO_RTL"]
+            # a HOLD sent while an OFFBOARD request is on its way keeps its window
+            p.custom_mode = int(FlightMode.OFFBOARD)
+            assert await link.wait_for_state(11, lambda r: r.flight_mode == FlightMode.OFFBOARD, 5.0)
+            offboard = asyncio.ensure_future(link.set_mode(11, FlightMode.OFFBOARD))
+            await asyncio.sleep(0)  # the OFFBOARD request is sent, its ACK not yet read
+            assert (await link.hold(11)).ok and (await offboard).ok
+            assert rec.mode_change_ours_until_s > link.clock.now()
         finally:
             p.close()

@@ -1,7 +1,8 @@
 """A scripted MAVLink "vehicle": for link tests and fault runs, not a vehicle model.
 
 It speaks just enough PX4 to be discovered, aligned, armed, taken off and put in OFFBOARD by our
-GCS: HEARTBEAT and LOCAL_POSITION_NED every ``heartbeat_s`` (wall), with ``full_telemetry`` also
+GCS: HEARTBEAT and LOCAL_POSITION_NED every ``heartbeat_s`` (wall; the position stamped by
+``boot_ms`` when set), with ``full_telemetry`` also
 ATTITUDE, GLOBAL_POSITION_INT and now and then GPS_GLOBAL_ORIGIN (what a take-off needs to be
 confirmed); GPS_GLOBAL_ORIGIN and HOME_POSITION on request; COMMAND_ACKs as its ``Script`` says
 (ACCEPTED by default, to the sender, as PX4 does); parameters. It reports whatever ``telemetry``
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -65,6 +67,8 @@ class ScriptedPeer(asyncio.DatagramProtocol):
         self.pos_ned = list(pos_ned)
         self._task: asyncio.Task[None] | None = None
         self.silent = False
+        # what LOCAL_POSITION_NED says of its own time (time_boot_ms); None: 0, "not stamped"
+        self.boot_ms: Callable[[], int] | None = None
 
     async def start(self, local_port: int = 0) -> None:
         loop = asyncio.get_running_loop()
@@ -104,7 +108,8 @@ class ScriptedPeer(asyncio.DatagramProtocol):
             base = _MODE_FLAG_CUSTOM | (_ARMED if self.armed else 0)
             self.send(mavlink.MAVLink_heartbeat_message(2, 12, base, self.custom_mode, 4, 3))
             p, v = self._state()
-            self.send(mavlink.MAVLink_local_position_ned_message(0, *p, *v))
+            stamp = self.boot_ms() if self.boot_ms is not None else 0
+            self.send(mavlink.MAVLink_local_position_ned_message(stamp, *p, *v))
             if self.full_telemetry:
                 lat, lon, _alt = self._origin_ints()
                 self.send(mavlink.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))

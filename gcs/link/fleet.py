@@ -17,6 +17,7 @@ import numpy as np
 from gcs.frames import GeoPoint, LocalFrameAlignment
 from gcs.link._fleet_kernel import gather_fleet
 from gcs.link.enums import MavLandedState
+from gcs.link.position_time import BootClock
 from gcs.link.transport import Address, Endpoint, PortRole
 from px4_contract import FlightMode, flight_mode_from_custom
 
@@ -113,7 +114,9 @@ class VehicleRecord:
     landed_state: int = MavLandedState.UNDEFINED
     pos_local_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     vel_local_ned: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    local_t_s: float = -math.inf
+    pos_t_s: float = -math.inf  # the position's own time (its time_boot_ms) on the link clock
+    boot_clock: BootClock = field(default_factory=BootClock)  # the vehicle's boot time -> link clock
+    stale_positions: int = 0  # LOCAL_POSITION_NEDs refused as older than the one held (reordered)
     global_deg_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # lat, lon, alt AMSL
     relative_alt_m: float = math.nan
     heading_deg: float = math.nan
@@ -202,6 +205,9 @@ class Fleet:
     signed: np.ndarray  # (N,) bool: its frames arrive with a valid MAVLink-2 signature
     # (N,) bool: no position refused for TELEMETRY_OK_AFTER_S (None in hand-built tables: all believed)
     telemetry_ok: np.ndarray | None = None
+    # (N,) the time of each position, the vehicle's own stamp on the link clock (-inf: none yet;
+    # gcs/link/position_time.py). None in hand-built tables: every position taken as of ``t_s``
+    pos_t_s: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -215,6 +221,14 @@ class Fleet:
     def healthy(self) -> np.ndarray:
         ok = self.link_ok & self.aligned & ~self.duplicate
         return ok & self.telemetry_ok if self.telemetry_ok is not None else ok
+
+    def position_age_s(self) -> np.ndarray:
+        """(N,) how old each position is at ``t_s``, by the vehicle's own stamp (never below 0;
+        0 where no position has come yet)."""
+        if self.pos_t_s is None:
+            return np.zeros(self.n)
+        known = np.isfinite(self.pos_t_s)
+        return np.where(known, np.maximum(self.t_s - np.where(known, self.pos_t_s, self.t_s), 0.0), 0.0)
 
     def slot_of(self, sysid: int) -> int:
         hits = np.nonzero(self.sysid == sysid)[0]
@@ -234,7 +248,7 @@ class Fleet:
 _SYSIDS = 256  # MAVLink sysids 0..255: one row each
 
 _FLOATS = attrgetter("battery_voltage_v", "battery_remaining_pct", "last_heard_s", "last_heartbeat_s",
-                     "setpoint_set_s", "telemetry_bad_s")
+                     "setpoint_set_s", "telemetry_bad_s", "pos_t_s")
 _FLAGS = attrgetter("armed", "streaming", "duplicate", "signed")
 _INTS = attrgetter("custom_mode", "landed_state", "errors_comm")
 
@@ -302,7 +316,7 @@ class FleetTable:
         pos_local, vel_local, pos_world, vel_world, glob, home, origin, att, aligned = gather_fleet(
             idx, self.pos_local, self.vel_local, self.rot, self.offset, self.aligned, self.global_deg_m, self.home,
             self.origin, self.attitude)
-        floats = np.array([_FLOATS(r) for r in recs], dtype=float).reshape(n, 6)
+        floats = np.array([_FLOATS(r) for r in recs], dtype=float).reshape(n, 7)
         flags = np.array([_FLAGS(r) for r in recs], dtype=bool).reshape(n, 4)
         ints = np.array([_INTS(r) for r in recs], dtype=np.int64).reshape(n, 3)
         # the primary link's loss and what our parser refused from the vehicle's addresses
@@ -331,7 +345,7 @@ class FleetTable:
             battery_remaining_pct=floats[:, 1], last_heard_s=floats[:, 2], last_heartbeat_s=last_heartbeat,
             packet_loss=loss, setpoint_age_s=age, streaming=streaming, link_ok=link_ok, aligned=aligned,
             duplicate=flags[:, 2], rx_rejected=rejected, vehicle_rx_rejected=ints[:, 2], signed=flags[:, 3],
-            telemetry_ok=telemetry_ok,
+            telemetry_ok=telemetry_ok, pos_t_s=floats[:, 6],
         )
 
 

@@ -1,5 +1,6 @@
 """Telemetry: what each message from a vehicle changes in its ``VehicleRecord``, including the
-alignment of its local NED frame into the world's (from GPS_GLOBAL_ORIGIN, else HOME_POSITION).
+alignment of its local NED frame into the world's (from GPS_GLOBAL_ORIGIN, else HOME_POSITION),
+and each position's own time (its ``time_boot_ms`` on the link clock, gcs/link/position_time.py).
 
 Handlers raise ``ValueError``/``OverflowError``/``TypeError`` on a well-formed frame with absurd
 values; the caller counts and reports those. A LOCAL_POSITION_NED out of range is refused here.
@@ -85,10 +86,14 @@ class Telemetry:
                                        f"bad telemetry refused: LOCAL_POSITION_NED pos ({x:.4g}, {y:.4g}, {z:.4g}) m, "
                                        f"vel ({vx:.4g}, {vy:.4g}, {vz:.4g}) m/s")
             return
+        boot_s = msg.time_boot_ms * 1e-3
+        if rec.boot_clock.is_stale(boot_s):  # older than the position held (reordered): keep the newer
+            rec.stale_positions += 1
+            return
         p, v = rec.pos_local_ned, rec.vel_local_ned
         p[0], p[1], p[2] = x, y, z
         v[0], v[1], v[2] = vx, vy, vz
-        rec.local_t_s = now
+        rec.pos_t_s = rec.boot_clock.to_link(boot_s, now)
 
     def _on_global_position(self, rec: VehicleRecord, msg: MAVLinkMessage, peer: PeerLink, now: float) -> None:
         g = rec.global_deg_m

@@ -22,7 +22,6 @@ from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
-from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.tick_costs import TickCosts
@@ -103,7 +102,6 @@ class SwarmLoop:
         self._heading_known = np.zeros(_SYSIDS, dtype=bool)
         self._yaw = np.zeros(_SYSIDS)  # the last yaw setpoint per vehicle
         self._yaw_known = np.zeros(_SYSIDS, dtype=bool)
-        self._report_ages = ReportAges(1.0 / self.rate_hz)  # dead reckoning under loss (report_age.py)
         self._tick = 0
         self._running = False
         self._stop = asyncio.Event()
@@ -264,7 +262,7 @@ class SwarmLoop:
         n = fleet.n
         rows = sysids.astype(np.intp)
         out_now, in_set, eligible, members, present, heading, yaw, joining_n = self._select(fleet, rows)
-        report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
+        report_age = fleet.position_age_s()  # by the vehicles' own stamps (gcs/link/position_time.py)
         member_ids = set(sysids[members].tolist())
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
         if joining_n:

@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from gcs.loop.report_age import ReportAges
 from gcs.safety import SafetyConfig, apply_safety, dead_reckon, loss_margin, separation_filter
 from gcs.types import Environment
 
@@ -129,17 +128,3 @@ def test_a_head_on_pair_reported_late_stops_where_the_exact_one_does() -> None:
     closing_old = old.vel_ned[0, 0] - old.vel_ned[1, 0]
     closing_new = new.vel_ned[0, 0] - new.vel_ned[1, 0]
     assert closing_new <= (1.6 - 0.75) / cfg.separation_horizon_s + 1e-9 < closing_old
-
-
-def test_report_ages_date_a_new_position_between_two_ticks() -> None:
-    ages = ReportAges(period_s=0.1)
-    sysid = np.array([1, 2])
-    a0 = ages.update(sysid, np.array([[0.0, 0, 0], [np.nan, np.nan, np.nan]]), 10.0)
-    assert a0.tolist() == [0.0, 0.0]
-    a1 = ages.update(sysid, np.array([[0.0, 0, 0], [1.0, 0, 0]]), 10.1)  # 1: same report; 2: first
-    assert a1[0] == pytest.approx(0.1) and a1[1] == 0.0
-    a2 = ages.update(sysid, np.array([[0.5, 0, 0], [1.0, 0, 0]]), 10.2)  # 1: new, arrived in (10.1, 10.2]
-    assert a2[0] == pytest.approx(0.05) and a2[1] == pytest.approx(0.1)
-    a3 = ages.update(sysid, np.array([[0.9, 0, 0], [1.0, 0, 0]]), 11.2)  # a late tick (1 s): 1 is new
-    assert a3[0] == pytest.approx(0.05)  # half a nominal tick, not half the gap
-    assert a3[1] == pytest.approx(1.1)  # 2's report is as old as it is

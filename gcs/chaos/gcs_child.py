@@ -1,15 +1,16 @@
 """A GCS in its own process, for the GCS-kill fault: fly the fleet, say ``flying``, keep flying
 until SIGKILLed. ``python -m gcs.chaos.gcs_child JSON`` (keys: n, model, speed_factor, offset,
-fly_s, out_dir: tlogs/ and ticks.jsonl go there)."""
+fly_s, out_dir: tlogs/ and ticks.jsonl go there; lockstep: [host, port] of the clock it runs, or null)."""
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
-from gcs.chaos.rig import Rig, bring_up, open_gcs
+from gcs.chaos.rig import Rig, bring_up, lockstep_clock, open_gcs
 from gcs.logs import setup_from_env
 from gcs.link.config import LinkOptions
 
@@ -19,7 +20,10 @@ async def main_async(cfg: dict) -> int:
               link=LinkOptions(**cfg.get("link", {})))
     try:
         out_dir = Path(cfg["out_dir"]) if cfg.get("out_dir") else None
-        async with open_gcs(rig, cfg["offset"], out_dir=out_dir) as gcs:
+        address = tuple(cfg["lockstep"]) if cfg.get("lockstep") else None
+        rig = dataclasses.replace(rig, lockstep=address is not None)
+        async with lockstep_clock(rig, address) as clock, open_gcs(rig, cfg["offset"], out_dir=out_dir,  # type: ignore[arg-type]
+                                                                   clock=clock) as gcs:
             await bring_up(gcs, None, rig.n)
             await gcs.clock.sleep(float(cfg.get("fly_s", 3.0)))
             print("flying", flush=True)

@@ -36,9 +36,12 @@ from gcs.loop.lockstep import LockstepClock
 from gcs.safety import SafetyConfig
 from gcs.types import CouzinParams, Environment, Tuning
 from px4_contract import DEFAULT_HOME
+from px4_contract.port_blocks import BLOCK_VEHICLES
+from px4_contract.ports import GCS_LOCAL_BASE
 
-__all__ = ["ALT_M", "PARAMS", "REF", "TUNING", "FaultOutcome", "Rig", "bring_up", "chaos_environment", "gcs_config",
-           "land", "lockstep_clock", "loop_failure", "open_gcs", "running_vehicles", "workers_for"]
+__all__ = ["ALT_M", "PARAMS", "REF", "TUNING", "FaultOutcome", "Rig", "bring_up", "chaos_environment",
+           "fixed_lockstep_address", "gcs_config", "land", "lockstep_clock", "loop_failure", "open_gcs",
+           "running_vehicles", "workers_for"]
 
 
 REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
@@ -68,9 +71,9 @@ class Rig:
     seed: int = 11  # of the wire faults' random draws (loss, delay, duplicates, swaps)
     link: LinkOptions = LinkOptions()  # --gcs-link, --mav-sysid, --mav-compid
     prediction: bool = True  # False: the safety layer without dead reckoning or loss margin (F8's "before")
-    # the loss and duplicate/reorder faults fly in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
+    # every fault flies in lockstep (gcs.loop.lockstep): the GCS's clock grants the vehicles their
     # time, so a starved process slows the flight instead of starving the vehicles' setpoints, and
-    # the figures say what the loss did, not what the box's load did. speed_factor is then a cap.
+    # the figures say what the fault did, not what the box's load did. speed_factor is then a cap.
     lockstep: bool = True
 
 
@@ -167,10 +170,11 @@ def loop_failure(gcs: Gcs) -> str:
 
 
 @contextlib.asynccontextmanager
-async def running_vehicles(rig: Rig, offset: int, count: int | None = None,
-                           clock: LockstepClock | None = None) -> AsyncIterator[list[ChildProcess]]:
-    """The fleet's worker processes, started (stepping on ``clock`` when given), stopped on the way out."""
-    workers = workers_for(rig, offset, count, lockstep=clock.address if clock is not None else None)
+async def running_vehicles(rig: Rig, offset: int, count: int | None = None, clock: LockstepClock | None = None,
+                           lockstep: tuple[str, int] | None = None) -> AsyncIterator[list[ChildProcess]]:
+    """The fleet's worker processes, started (stepping on ``clock`` when given, or on whichever
+    clock listens at ``lockstep``), stopped on the way out."""
+    workers = workers_for(rig, offset, count, lockstep=clock.address if clock is not None else lockstep)
     await asyncio.gather(*(w.start() for w in workers))
     try:
         yield workers
@@ -179,10 +183,18 @@ async def running_vehicles(rig: Rig, offset: int, count: int | None = None,
 
 
 @contextlib.asynccontextmanager
-async def lockstep_clock(rig: Rig) -> AsyncIterator[LockstepClock | None]:
-    """A started lockstep clock for the fault (None when ``rig.lockstep`` is off)."""
+async def lockstep_clock(rig: Rig, address: tuple[str, int] | None = None) -> AsyncIterator[LockstepClock | None]:
+    """A started lockstep clock for the fault (None when ``rig.lockstep`` is off), on an
+    ephemeral port or at ``address`` (a GCS that restarts binds the same one)."""
     if not rig.lockstep:
         yield None
         return
-    async with LockstepClock(rig.speed_factor) as clock:
+    host, port = address if address is not None else ("127.0.0.1", 0)
+    async with LockstepClock(rig.speed_factor, host=host, port=port) as clock:
         yield clock
+
+
+def fixed_lockstep_address(offset: int) -> tuple[str, int]:
+    """A lockstep port that outlives one GCS: the block's last GCS-link port, which only a fleet
+    of ``BLOCK_VEHICLES`` would bind (px4_contract.port_blocks)."""
+    return "127.0.0.1", GCS_LOCAL_BASE + offset + BLOCK_VEHICLES - 1

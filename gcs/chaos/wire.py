@@ -15,6 +15,7 @@ import random
 import struct
 import zlib
 
+from gcs.clock import Clock
 from gcs.link.codec import frame_header, split_frames
 from gcs.link.transport import (
     Address,
@@ -85,21 +86,43 @@ class _Factory:
 class DelayEndpointFactory(_Factory):
     """Each datagram, both ways, is held for ``delay_s`` plus a uniform jitter in
     [-jitter_s, +jitter_s] (never below zero). Jitter larger than the spacing of datagrams
-    reorders them, as a congested network does."""
+    reorders them, as a congested network does. Without ``clock`` the times are wall seconds;
+    with one (the fault's lockstep clock) they are that clock's, so a datagram is delivered when
+    simulated time reaches its due time however fast the box lets time run."""
 
     def __init__(self, delay_s: float, jitter_s: float = 0.0, *, seed: int = 0,
-                 inner: EndpointFactory = open_udp_endpoint) -> None:
+                 inner: EndpointFactory = open_udp_endpoint, clock: Clock | None = None) -> None:
         super().__init__(inner)
         if delay_s < 0 or jitter_s < 0:
             raise ValueError("delay_s and jitter_s must be >= 0")
         self.delay_s, self.jitter_s = delay_s, jitter_s
+        self.clock = clock
         self._rng = random.Random(seed)
+        self._held: set[asyncio.Task[None]] = set()
         self.delayed = 0
+        self.delivered = 0  # on the clock: datagrams delivered, and their delays summed (clock seconds)
+        self.delay_sum_s = 0.0
 
     def _later(self, fn, data: bytes, addr: Address) -> None:
         wait = max(0.0, self.delay_s + self._rng.uniform(-self.jitter_s, self.jitter_s))
         self.delayed += 1
-        asyncio.get_running_loop().call_later(wait, fn, data, addr)
+        if self.clock is None:
+            asyncio.get_running_loop().call_later(wait, fn, data, addr)
+            return
+        task = asyncio.ensure_future(self._at(self.clock.now(), wait, fn, data, addr))
+        self._held.add(task)
+        task.add_done_callback(self._held.discard)
+
+    async def _at(self, sent_s: float, wait_s: float, fn, data: bytes, addr: Address) -> None:
+        assert self.clock is not None
+        await self.clock.sleep_until(sent_s + wait_s)  # a deadline the lockstep clock moves time to
+        self.delivered += 1
+        self.delay_sum_s += self.clock.now() - sent_s
+        fn(data, addr)
+
+    def mean_delay_ms(self) -> float | None:
+        """The mean delay the datagrams had on the clock (None without one)."""
+        return round(1e3 * self.delay_sum_s / self.delivered, 1) if self.delivered else None
 
     def rx(self, data: bytes, addr: Address, deliver) -> None:
         self._later(deliver, data, addr)

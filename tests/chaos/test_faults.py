@@ -1,6 +1,7 @@
 """The CI part of the fault suite (the rest runs behind ``swarmgcs chaos``; figures in
-docs/reliability.md). Point-mass vehicles sped up 4x in worker processes, one GCS in this process
-(or a child process for the GCS-kill fault). Each test reads the runner's outcome and asserts on
+docs/reliability.md). Point-mass vehicles in worker processes, in lockstep with one GCS in this
+process (or a child process for the GCS-kill fault) under a 4x ceiling: every fault's figures are
+on simulated time, whatever the box's load. Each test reads the runner's outcome and asserts on
 its figures; the runner itself never asserts.
 """
 
@@ -57,8 +58,31 @@ async def test_gcs_killed_then_restarted_reattaches_without_arming_or_taking_off
     assert o.extra["fence_acted"] and "geofence" in o.extra["fence_text"], _why(o)
     assert o.extra["fence_mode_after"] == "AUTO_LOITER" and 147.0 < o.extra["fence_east_at_action_m"] < 155.0, _why(o)
     assert o.extra["flying_after_resume"] == 15 and o.ok, _why(o)
+    # every worker, back on its own clock while no GCS ran, stepped on the new GCS's lockstep clock
+    assert o.extra["lockstep_processes"] == 3, _why(o)
     # the killed GCS's logs: every tlog and the tick log intact up to the record the kill cut
     assert o.extra["tlogs_intact"] == "16/16" and o.extra["ticks_intact"] and o.extra["tick_lines"] > 10, _why(o)
+
+
+async def test_a_killed_vehicle_is_reported_lost_and_rejoins_while_the_others_fly_on() -> None:
+    o = await run_fault("vehicle_kill", Rig(n=4))
+    _check_common(o, 4)
+    # lost after its link's lost_after_s (1.5 s) of silence, counted from its last heartbeat
+    # (1 Hz): 0.5-1.5 s of simulated time after the kill, plus a housekeeping period
+    assert 0.4 < o.extra["lost_after_s"] < 2.0, _why(o)
+    assert o.extra["others_flying_while_lost"] == 3 and o.extra["rejoined"] and o.ok, _why(o)
+    assert o.extra["lockstep_processes"] == 3, _why(o)  # the restarted worker steps on the clock again
+
+
+async def test_delay_and_jitter_on_simulated_time_keep_the_swarm_in_offboard() -> None:
+    """100 ms +- 50 ms each way on the lockstep clock: the setpoints arrive late and out of order,
+    never 1 s apart, so no vehicle leaves OFFBOARD."""
+    o = await run_fault("delay_jitter", Rig(n=4, fly_s=10.0))
+    _check_common(o, 4)
+    assert o.extra["delayed"] > 1000 and o.extra["offboard_lost"] == 0 and o.extra["late_ticks"] == 0, _why(o)
+    # the datagrams were held 100 ms of simulated time on average (the draw's mean), not of wall time
+    assert 95.0 < o.extra["mean_delay_ms_measured"] < 105.0, _why(o)
+    assert o.ok, _why(o)
 
 
 async def test_vr_dropout_fades_the_influence_out_and_back_without_a_jump() -> None:
@@ -69,6 +93,7 @@ async def test_vr_dropout_fades_the_influence_out_and_back_without_a_jump() -> N
     assert o.extra["max_weight_rate_per_s"] <= o.extra["weight_rate_bound_per_s"] * 1.001, _why(o)
     assert o.extra["max_u"] > 0.5, _why(o)  # there was an influence to fade
     assert o.extra["max_u_step_per_tick"] < 0.5 * o.extra["max_u"], _why(o)
+    assert o.extra["lockstep_processes"] == 3, _why(o)  # every worker (instances 0, 1-2 and 3) on the clock
 
 
 async def test_vehicle_reporting_nan_or_absurd_telemetry_is_excluded_and_reported() -> None:

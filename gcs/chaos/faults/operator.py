@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.chaos.recorder import Recorder, classify, fill_outcome
-from gcs.chaos.rig import FaultOutcome, Rig, bring_up, chaos_environment, land, loop_failure, open_gcs, running_vehicles
+from gcs.chaos.rig import (FaultOutcome, Rig, bring_up, chaos_environment, land, lockstep_clock, loop_failure, open_gcs,
+                           running_vehicles)
 from gcs.types import ControllerPair, SwarmView, Tuning, idle_pose
 
 __all__ = ["FlakyHand", "vr_dropout"]
@@ -45,8 +46,8 @@ class FlakyHand:
 
 
 async def vr_dropout(o: FaultOutcome, rig: Rig, offset: int) -> None:
-    async with running_vehicles(rig, offset):
-        async with open_gcs(rig, offset) as gcs:
+    async with lockstep_clock(rig) as clock, running_vehicles(rig, offset, clock=clock):
+        async with open_gcs(rig, offset, clock=clock) as gcs:
             rec = Recorder(chaos_environment())
             gcs.loop.tick_listeners.append(rec)
             sysids = await bring_up(gcs, None, rig.n)
@@ -79,6 +80,7 @@ async def vr_dropout(o: FaultOutcome, rig: Rig, offset: int) -> None:
             o.extra["weight_rate_bound_per_s"] = round(fastest, 2)
             o.extra["max_u_step_per_tick"] = round(float(du[around].max()), 3) if around.any() else None
             o.extra["max_u"] = round(umax, 3)
+            o.extra["lockstep_processes"] = len(clock.members) if clock is not None else None
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and rate.size > 0 and float(rate.max()) <= fastest * 1.001
                     and o.extra["weight_min_during_drop"] == 0.0 and o.extra["weight_after_return"] == 1.0

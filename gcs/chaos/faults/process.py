@@ -16,7 +16,8 @@ from gcs.chaos.logcheck import check_ticks, check_tlog
 from gcs.chaos.procs import gcs_child
 from gcs.chaos.pusher import FencePusher
 from gcs.chaos.recorder import Recorder, classify, fill_outcome
-from gcs.chaos.rig import ALT_M, REF, FaultOutcome, Rig, bring_up, chaos_environment, land, open_gcs, running_vehicles
+from gcs.chaos.rig import (ALT_M, REF, FaultOutcome, Rig, bring_up, chaos_environment, fixed_lockstep_address, land,
+                           lockstep_clock, open_gcs, running_vehicles)
 from gcs.chaos.wire import CommandSpyFactory
 from gcs.link import EventKind
 from px4_contract import FlightMode, sitl_ports
@@ -25,10 +26,13 @@ __all__ = ["gcs_kill", "vehicle_kill"]
 
 
 async def vehicle_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
-    async with running_vehicles(rig, offset) as workers:
+    """The last vehicle's worker is SIGKILLed while the swarm flies, in lockstep (the clock drops
+    it from the barrier when it stops answering); the others fly on, it is reported lost, and
+    once restarted it is armed, taken off and put back in the swarm."""
+    async with lockstep_clock(rig) as clock, running_vehicles(rig, offset, clock=clock) as workers:
         victim_worker = workers[-1]
         victim = rig.n
-        async with open_gcs(rig, offset) as gcs:
+        async with open_gcs(rig, offset, clock=clock) as gcs:
             rec = Recorder(chaos_environment())
             gcs.loop.tick_listeners.append(rec)
             sysids = await bring_up(gcs, None, rig.n)
@@ -59,6 +63,8 @@ async def vehicle_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
             rec.enabled = False
             fill_outcome(o, rec, state)
             o.extra["rejoined"] = victim in state["flying"]
+            # the vehicle processes stepping on the clock at the end (3: the restarted one too)
+            o.extra["lockstep_processes"] = len(clock.members) if clock is not None else None
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and o.extra["others_flying_while_lost"] == rig.n - 1
                     and o.separation_breaches == 0 and o.geofence_exits == 0)
@@ -69,11 +75,15 @@ async def gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
     COM_OBL_RC_ACT after COM_OF_LOSS_T); with no GCS running, the last vehicle is pushed east out
     of the fence the dead GCS uploaded before take-off and must stop itself (GF_ACTION: hold); a
     new GCS re-attaches without arming or taking off, and resumes the swarm (all but the pushed
-    vehicle) on command."""
-    async with running_vehicles(rig, offset):
+    vehicle) on command. In lockstep: the child GCS's clock listens on a fixed port, the vehicles
+    go back to their own clocks when it dies (px4_contract.lockstep's VEHICLE_WAIT_WALL_S) and the
+    new GCS's clock, on the same port, takes them over again."""
+    address = fixed_lockstep_address(offset) if rig.lockstep else None
+    async with running_vehicles(rig, offset, lockstep=address):
         logs = Path(tempfile.mkdtemp(prefix="swarmgcs-chaos-"))
         child = gcs_child({"n": rig.n, "model": rig.model, "speed_factor": rig.speed_factor, "offset": offset,
-                           "fly_s": 3.0, "out_dir": str(logs), "link": dataclasses.asdict(rig.link)})
+                           "fly_s": 3.0, "out_dir": str(logs), "link": dataclasses.asdict(rig.link),
+                           "lockstep": list(address) if address is not None else None})
         try:
             await child.start(timeout_s=120.0)
             child.kill()
@@ -100,7 +110,7 @@ async def gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
                                           and fence_east - 3.0 < east < fence_east + 5.0
                                           and push.max_east_m < fence_east + 10.0)
             spy = CommandSpyFactory()
-            async with open_gcs(rig, offset, spy) as gcs:
+            async with lockstep_clock(rig, address) as clock, open_gcs(rig, offset, spy, clock=clock) as gcs:
                 await gcs.wait_for_vehicles(rig.n, timeout_s=30.0)
                 # wait (bounded) until every vehicle has left OFFBOARD by itself
                 async def all_left_offboard() -> bool:
@@ -136,6 +146,8 @@ async def gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 o.extra["flying_after_resume"] = len(after["flying"])
                 o.extra["arm_cmds_sent"] = spy.sent(400)
                 o.extra["takeoff_cmds_sent"] = spy.sent(22)
+                # the vehicle processes that stepped on the new GCS's clock (3: every worker)
+                o.extra["lockstep_processes"] = len(clock.members) if clock is not None else None
                 o.extra["landed"] = await land(gcs)
                 o.ok = (left and o.not_safe == 0 and o.unaccounted == 0 and o.extra["armed_after_kill"] == rig.n
                         and o.extra["airborne_after_kill"] == rig.n and o.extra["flying_after_resume"] == rig.n - 1

@@ -85,10 +85,14 @@ def loss(p: float) -> Callable[[FaultOutcome, Rig, int], Awaitable[None]]:
 
 
 async def delay_jitter(o: FaultOutcome, rig: Rig, offset: int) -> None:
-    # 100 ms +- 50 ms each way (simulated), i.e. a 200 ms mean round trip
-    k = rig.speed_factor
-    f = DelayEndpointFactory(0.10 / k, 0.05 / k, seed=rig.seed + 5)
-    await wire_fault(o, rig, offset, f, 6, lambda: {"delay_ms": 100, "jitter_ms": 50, "delayed": f.delayed})
+    # 100 ms +- 50 ms each way (simulated), i.e. a 200 ms mean round trip: on the lockstep clock,
+    # or (without lockstep) as wall time at the speed factor
+    async with lockstep_clock(rig) as clock:
+        k = rig.speed_factor if clock is None else 1.0
+        f = DelayEndpointFactory(0.10 / k, 0.05 / k, seed=rig.seed + 5, clock=clock)
+        await wire_fault(o, rig, offset, f, 6, lambda: {"delay_ms": 100, "jitter_ms": 50, "delayed": f.delayed,
+                                                        "mean_delay_ms_measured": f.mean_delay_ms()},
+                         clock=clock)
 
 
 async def dup_reorder(o: FaultOutcome, rig: Rig, offset: int) -> None:

@@ -37,6 +37,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "view": ("apps.view", "serve the 3-D view (and WebXR input) in the browser"),
     "console": ("apps.console", "the operator console (Textual)"),
     "chaos": ("apps.chaos", "run the fault suite and print its figures"),
+    "soak": ("apps.soak", "fly a GCS for simulated hours and report memory, descriptors, ticks per hour"),
     "keys": ("apps.keys", "MAVLink signing keys"),
 }
 

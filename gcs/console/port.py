@@ -23,6 +23,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from gcs.loop import Gcs, GroupResult, LoopSnapshot
+from gcs.loop.lockstep import LockstepClock
 from gcs.loop.quit import apply_quit_policy
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehiclesProcess
 from gcs.types import CouzinParams, Tuning
@@ -109,6 +110,7 @@ class GcsPort:
         self._started.set()
         cfg = self.config
         consumer: asyncio.Future[None] | None = None
+        clock: LockstepClock | None = None
         try:
             if cfg.vehicles is not None:
                 self.status_detail = f"starting {cfg.vehicles.count} {cfg.vehicles.model} vehicles"
@@ -121,8 +123,11 @@ class GcsPort:
                     self._fail(str(exc))
                     return
                 self.note("vehicles", f"{cfg.vehicles.count} vehicles ready")
+            if cfg.lockstep is not None:
+                clock = LockstepClock(cfg.gcs.speed_factor, host=cfg.lockstep[0], port=cfg.lockstep[1])
+                await clock.start()
             gcs = Gcs.open(cfg.gcs, params=cfg.params, environment=cfg.environment, tuning=cfg.tuning,
-                           source=cfg.source)
+                           source=cfg.source, clock=clock)
             self._gcs = gcs
             await gcs.start()
             web = None
@@ -157,6 +162,8 @@ class GcsPort:
         except _Stopped:
             self.note("quit", "quit while starting: nothing was flying")
         finally:
+            if clock is not None:
+                await clock.close()
             if self._vehicles is not None:
                 await self._vehicles.stop()
             if cfg.source is not None:
@@ -232,6 +239,12 @@ class GcsPort:
             raise RuntimeError(f"loop not ready: {self.status} {self.status_detail}")
 
     # ------------------------------------------------------------------ reading
+    @property
+    def gcs(self) -> Gcs | None:
+        """The Gcs the thread runs (None before it opens): for headless readers of its counters
+        (swarmgcs soak), never to command it; commands go through ``act``."""
+        return self._gcs
+
     def latest(self) -> LoopSnapshot | None:
         return self._latest
 

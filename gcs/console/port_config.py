@@ -53,6 +53,9 @@ class GcsPortConfig:
     operator: dict[str, Any] | None = None  # the [operator] table the source was built from
     seed: int = 0
     web: WebOptions | None = None  # also serve the 3-D view (swarmgcs view) from this loop
+    # run the GCS on a lockstep clock listening here (gcs.loop.lockstep; ``gcs.speed_factor`` its
+    # ceiling): the vehicles, started with this address, step only as it grants (swarmgcs soak)
+    lockstep: tuple[str, int] | None = None
 
 
 @dataclass(frozen=True)

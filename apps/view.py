@@ -25,7 +25,8 @@ from pathlib import Path
 from gcs.loop import Gcs
 from gcs.loop.quit import QuitPolicy, apply_quit_policy
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehiclesProcess
-from gcs.web.server import is_loopback, start_web
+from gcs.web.policy import is_loopback
+from gcs.web.server import start_web
 from gcs.web.tls import TlsError, add_tls_arguments, tls_from_args
 
 from apps.live import (

@@ -8,33 +8,27 @@
 Frames go out at ``rate_hz`` on the server's own timer (the loop ticks at 1/tau, 10 Hz by
 default; each frame takes the fleet as it is at that moment and the loop's latest snapshot). Each
 page has a one-slot outbox: a slow page skips to the newest frame, it never holds up the loop or
-the other pages. Bound to loopback, control messages need no token; bound to any other address
-(which needs ``allow_remote=True``) they need the random token, and those without it are refused
-and counted. Pages on a foreign Origin are refused at the handshake (a web site the operator
-visits must not be able to drive the swarm through ``ws://127.0.0.1``).
+the other pages. Who may connect and control (loopback or ``allow_remote``, the token, the Origin
+check, the headers, which files are served, the limits) is ``policy.py``'s; this module serves.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import hmac
-import ipaddress
 import logging
-import secrets
 import ssl
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
 
 from aiohttp import WSCloseCode, WSMsgType, web
 
 from gcs.resources import data_path
 from gcs.types import ControllerPair, Environment
 
+from .policy import MAX_CLIENTS, MAX_XR_PER_S, AccessPolicy, RateBucket, asset_path, is_loopback, response_headers
 from .protocol import (
     MAX_MESSAGE_BYTES,
     ClientMessage,
@@ -49,9 +43,7 @@ from .protocol import (
 __all__ = ["DEFAULT_DIST", "WebServer", "WebServerHandle", "WebStats", "is_loopback", "start_web"]
 
 DEFAULT_DIST = data_path("gcs.web", "static")  # package data, built by scripts/build-web.sh
-MAX_CLIENTS = 16
 log = logging.getLogger(__name__)
-MAX_XR_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120)
 
 NOT_BUILT_PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>swarmgcs view: not built</title></head>
 <body style="font-family:sans-serif;max-width:40em;margin:3em auto">
@@ -62,15 +54,6 @@ NOT_BUILT_PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>swar
 <code>cd web &amp;&amp; npm ci &amp;&amp; npm run build</code>.</p>
 <p id="swarmgcs-not-built">bundle missing</p></body></html>
 """
-
-
-def is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 @dataclass
@@ -97,21 +80,11 @@ class _Client:
         self.authorised = authorised
         self.outbox: str | None = None
         self.wake = asyncio.Event()
-        self.bucket = float(MAX_XR_PER_S)
-        self.bucket_t = time.monotonic()
+        self.xr_bucket = RateBucket(MAX_XR_PER_S)
 
     def offer(self, text: str) -> None:
         self.outbox = text  # one slot: the newest frame replaces an unsent one
         self.wake.set()
-
-    def take_token(self) -> bool:
-        now = time.monotonic()
-        self.bucket = min(float(MAX_XR_PER_S), self.bucket + (now - self.bucket_t) * MAX_XR_PER_S)
-        self.bucket_t = now
-        if self.bucket < 1.0:
-            return False
-        self.bucket -= 1.0
-        return True
 
 
 def _find_webxr(source: Any) -> Any:
@@ -131,14 +104,13 @@ class WebServer:
                  rate_hz: float = 30.0, dist_dir: Path | None = None,
                  pair_provider: Callable[[], ControllerPair | None] | None = None,
                  operator_kind: str | None = None, ssl_context: ssl.SSLContext | None = None) -> None:
-        if not is_loopback(host) and not allow_remote:
-            raise ValueError(f"binding {host!r} (beyond loopback) needs allow_remote=True (swarmgcs view --allow-remote)")
+        self.policy = AccessPolicy(host, allow_remote=allow_remote, token=token)
         if not 1.0 <= rate_hz <= 120.0:
             raise ValueError(f"rate_hz must be in [1, 120], got {rate_hz!r}")
         self.gcs = gcs
         self.host, self.port = host, port
-        self.loopback = is_loopback(host)
-        self.token = token if token is not None else (None if self.loopback else secrets.token_urlsafe(18))
+        self.loopback = self.policy.loopback
+        self.token = self.policy.token
         loop_obj = getattr(gcs, "loop", None)
         self.environment = environment if environment is not None else getattr(loop_obj, "environment", Environment())
         self.webxr = webxr if webxr is not None else _find_webxr(getattr(loop_obj, "source", None))
@@ -196,9 +168,7 @@ class WebServer:
 
     # ------------------------------------------------------------------ HTTP
     def _headers(self) -> dict[str, str]:
-        return {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff",
-                "Content-Security-Policy": "default-src 'self'; connect-src 'self' ws: wss:; "
-                                           "style-src 'self' 'unsafe-inline'; img-src 'self' data:"}
+        return response_headers()
 
     async def _index(self, request: web.Request) -> web.StreamResponse:
         page = self.dist_dir / "index.html"
@@ -208,9 +178,8 @@ class WebServer:
         return web.FileResponse(page, headers=self._headers())
 
     async def _asset(self, request: web.Request) -> web.StreamResponse:
-        name = request.match_info["name"]
-        path = (self.dist_dir / name).resolve()
-        if path.parent != self.dist_dir.resolve() or not path.is_file() or name.startswith("."):
+        path = asset_path(self.dist_dir, request.match_info["name"])
+        if path is None:
             raise web.HTTPNotFound()
         return web.FileResponse(path, headers=self._headers())
 
@@ -270,21 +239,8 @@ class WebServer:
             self.stats.frames_sent += 1
 
     # ------------------------------------------------------------------ WebSocket
-    def _origin_ok(self, request: web.Request) -> bool:
-        origin = request.headers.get("Origin")
-        if origin is None:  # not a browser (tests, tools): nothing to protect against here
-            return True
-        try:
-            netloc = urlsplit(origin).netloc
-        except ValueError:
-            return False
-        return netloc == request.host
-
-    def _token_ok(self, token: Any) -> bool:
-        return isinstance(token, str) and self.token is not None and hmac.compare_digest(token, self.token)
-
     async def _ws_handler(self, request: web.Request) -> web.StreamResponse:
-        if not self._origin_ok(request):
+        if not self.policy.origin_ok(request.headers.get("Origin"), request.host):
             self.stats.refused_origin += 1
             raise web.HTTPForbidden(text="foreign origin")
         if len(self._clients) >= MAX_CLIENTS:
@@ -292,7 +248,7 @@ class WebServer:
             raise web.HTTPServiceUnavailable(text="too many pages")
         ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE_BYTES, heartbeat=10.0)
         await ws.prepare(request)
-        authorised = self.token is None or self._token_ok(request.query.get("token"))
+        authorised = self.policy.authorised(request.query.get("token"))
         c = _Client(ws, authorised)
         self._clients.add(c)
         self.stats.connections += 1
@@ -347,13 +303,13 @@ class WebServer:
                     msg.body.get("t_ms"), (int, float)) else None}))
             return
         if msg.type == "auth":
-            c.authorised = self.token is None or self._token_ok(msg.body.get("token"))
+            c.authorised = self.policy.authorised(msg.body.get("token"))
             if not c.authorised:
                 self.stats.refused_control += 1
             with contextlib.suppress(ConnectionError, RuntimeError):
                 await c.ws.send_str(dumps({"type": "auth", "ok": c.authorised}))
             return
-        if msg.is_control and not (c.authorised or self._token_ok(msg.body.get("token"))):
+        if msg.is_control and not (c.authorised or self.policy.token_ok(msg.body.get("token"))):
             self.stats.refused_control += 1
             await self._error(c, "unauthorised", f"{msg.type} needs the access token printed at start")
             return
@@ -371,7 +327,7 @@ class WebServer:
             self.stats.xr_unavailable += 1
             await self._error(c, "no_webxr_operator", f"the loop's operator is {self.operator_kind!r}, not webxr")
             return
-        if not c.take_token():
+        if not c.xr_bucket.take():
             self.stats.xr_rate_limited += 1
             return
         try:

@@ -79,6 +79,7 @@ class SoakRow:
     unaccounted: int
     latency_ms_p99: float
     tlog_mb: float
+    ticks_mb: float = 0.0  # the tick log (ticks.jsonl) so far
     sim_s: float = 0.0  # simulated seconds the period covered
     wall_s: float = 0.0
     killed: bool = False  # the last vehicle was killed and restarted in this period
@@ -128,6 +129,10 @@ def _rss_mb() -> float:
 
 def _open_fds() -> int:
     return len(os.listdir("/proc/self/fd"))
+
+
+def _file_mb(path: Path) -> float:
+    return path.stat().st_size / 1e6 if path.is_file() else 0.0
 
 
 def _dir_mb(path: Path) -> float:
@@ -252,7 +257,8 @@ class _Soak:
             tick_hz=round(ticks / sim_s, 3) if sim_s > 0 else math.nan, late_ticks=loop.late_ticks - period.late0,
             lost_ticks=max(0, expected - ticks), unaccounted=unaccounted,
             latency_ms_p99=round(float(np.percentile(walls, 99)) * 1e3, 2) if walls.size else math.nan,
-            tlog_mb=round(_dir_mb(self.out_dir / "tlogs"), 2), sim_s=round(sim_s, 1),
+            tlog_mb=round(_dir_mb(self.out_dir / "tlogs"), 2), ticks_mb=round(_file_mb(self.out_dir / "ticks.jsonl"), 2),
+            sim_s=round(sim_s, 1),
             wall_s=round(time.monotonic() - period.wall0, 1), killed=killed, rejoined=rejoined,
             lost_events=period.lost_events, offboard_lost=period.offboard_lost)
 

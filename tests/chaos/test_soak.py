@@ -34,6 +34,7 @@ async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_of
         # the killed vehicle was lost, came back and is in the swarm again: nobody unaccounted
         assert r["killed"] and r["rejoined"] and r["lost_events"] >= 1 and r["unaccounted"] == 0, why
         assert r["open_fds"] > 0 and r["rss_mb"] > 0 and r["tlog_mb"] > 0 and r["latency_ms_p99"] > 0, why
+        assert r["ticks_mb"] > 0, why
     # the tlogs grow with the flight; descriptors do not grow with the kills
     assert rows[0]["tlog_mb"] < rows[1]["tlog_mb"] < rows[2]["tlog_mb"], why
     assert rows[2]["open_fds"] <= rows[1]["open_fds"] + 2, why

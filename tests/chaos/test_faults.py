@@ -1,8 +1,10 @@
 """The CI part of the fault suite (the rest runs behind ``swarmgcs chaos``; figures in
-docs/reliability.md). Point-mass vehicles in worker processes, in lockstep with one GCS in this
-process (or a child process for the GCS-kill fault) under a 4x ceiling: every fault's figures are
-on simulated time, whatever the box's load. Each test reads the runner's outcome and asserts on
-its figures; the runner itself never asserts.
+docs/reliability.md). Vehicles in worker processes, in lockstep with one GCS in this process (or
+a child process for the GCS-kill fault): every fault's figures are on simulated time, whatever
+the box's load. The process, operator and delay faults fly four JSBSim F450s (the design card's
+vehicle) under a 3x ceiling; the loss, duplicate and hostile-telemetry faults the point model
+under 4x. Each test reads the runner's outcome and asserts on its figures; the runner itself
+never asserts.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import pytest
 from gcs.chaos import Rig, run_fault
 
 pytestmark = pytest.mark.slow
+
+F450 = {"model": "f450", "speed_factor": 3.0}
 
 
 def _why(o) -> str:
@@ -49,23 +53,23 @@ async def test_thirty_percent_packet_loss_both_ways() -> None:
 
 
 async def test_gcs_killed_then_restarted_reattaches_without_arming_or_taking_off() -> None:
-    o = await run_fault("gcs_kill", Rig(n=16, fly_s=10.0))
-    _check_common(o, 16)
+    o = await run_fault("gcs_kill", Rig(n=4, fly_s=10.0, **F450))
+    _check_common(o, 4)
     assert o.extra["all_left_offboard"] and o.extra["modes_after_kill"] == ["AUTO_LOITER"], _why(o)
-    assert o.extra["armed_after_kill"] == 16 and o.extra["airborne_after_kill"] == 16, _why(o)
+    assert o.extra["armed_after_kill"] == 4 and o.extra["airborne_after_kill"] == 4, _why(o)
     assert o.extra["arm_cmds_sent"] == 0 and o.extra["takeoff_cmds_sent"] == 0, _why(o)
     # the last vehicle, pushed east out of the fence while no GCS ran, stopped itself at its own fence
     assert o.extra["fence_acted"] and "geofence" in o.extra["fence_text"], _why(o)
     assert o.extra["fence_mode_after"] == "AUTO_LOITER" and 147.0 < o.extra["fence_east_at_action_m"] < 155.0, _why(o)
-    assert o.extra["flying_after_resume"] == 15 and o.ok, _why(o)
+    assert o.extra["flying_after_resume"] == 3 and o.ok, _why(o)
     # every worker, back on its own clock while no GCS ran, stepped on the new GCS's lockstep clock
     assert o.extra["lockstep_processes"] == 3, _why(o)
     # the killed GCS's logs: every tlog and the tick log intact up to the record the kill cut
-    assert o.extra["tlogs_intact"] == "16/16" and o.extra["ticks_intact"] and o.extra["tick_lines"] > 10, _why(o)
+    assert o.extra["tlogs_intact"] == "4/4" and o.extra["ticks_intact"] and o.extra["tick_lines"] > 10, _why(o)
 
 
 async def test_a_killed_vehicle_is_reported_lost_and_rejoins_while_the_others_fly_on() -> None:
-    o = await run_fault("vehicle_kill", Rig(n=4))
+    o = await run_fault("vehicle_kill", Rig(n=4, **F450))
     _check_common(o, 4)
     # lost after its link's lost_after_s (1.5 s) of silence, counted from its last heartbeat
     # (1 Hz): 0.5-1.5 s of simulated time after the kill, plus a housekeeping period
@@ -77,7 +81,7 @@ async def test_a_killed_vehicle_is_reported_lost_and_rejoins_while_the_others_fl
 async def test_delay_and_jitter_on_simulated_time_keep_the_swarm_in_offboard() -> None:
     """100 ms +- 50 ms each way on the lockstep clock: the setpoints arrive late and out of order,
     never 1 s apart, so no vehicle leaves OFFBOARD."""
-    o = await run_fault("delay_jitter", Rig(n=4, fly_s=10.0))
+    o = await run_fault("delay_jitter", Rig(n=4, fly_s=10.0, **F450))
     _check_common(o, 4)
     assert o.extra["delayed"] > 1000 and o.extra["offboard_lost"] == 0 and o.extra["late_ticks"] == 0, _why(o)
     # the datagrams were held 100 ms of simulated time on average (the draw's mean), not of wall time
@@ -86,7 +90,7 @@ async def test_delay_and_jitter_on_simulated_time_keep_the_swarm_in_offboard() -
 
 
 async def test_vr_dropout_fades_the_influence_out_and_back_without_a_jump() -> None:
-    o = await run_fault("vr_dropout", Rig(n=4, fly_s=12.0))
+    o = await run_fault("vr_dropout", Rig(n=4, fly_s=12.0, **F450))
     _check_common(o, 4)
     assert o.extra["weight_min_during_drop"] == 0.0 and o.extra["weight_after_return"] == 1.0, _why(o)
     # the weight moves no faster than the fade allows (1 / 0.25 s), so u changes gradually

@@ -24,7 +24,7 @@ def test_guided_canyon_over_mavlink(tmp_path: Path, port_offset: int) -> None:
     out = tmp_path / "canyon-sitl"
     execute(ROOT / "scenarios" / "canyon.toml", backend="sitl", out_dir=out,
             overrides={"vehicles.model": "point", "run.duration_s": 45.0}, speed_factor=5.0, quiet=True,
-            sitl_options=SitlOptions(port_offset=port_offset))
+            sitl_options=SitlOptions(port_offset=port_offset), twin=False)
     m = json.loads((out / "metrics.json").read_text())
     assert m["backend"] == "sitl" and m["n_agents"] == 16
     assert m["vehicles_lost"] == 0 and m["landed_all"] and m["disarmed_all"], m
@@ -49,7 +49,7 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offse
             overrides={"vehicles.model": "point", "run.duration_s": 30.0, "operator.times_s": [10.0],
                        "operator.amplitudes_m": [8.0], "operator.widths_s": [8.0]},
             speed_factor=5.0, quiet=True, sitl_options=SitlOptions(port_offset=port_offset), plots=False,
-            record_path=recording)
+            record_path=recording, twin=False)
     header, times, _walls, pairs = load_recording(recording)
     # sampled from the first tick with swarm members (the OFFBOARD switch takes a second or two of
     # the scenario's clock) to the end, every tick

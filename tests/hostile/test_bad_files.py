@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from written_keys import same_value, written_keys
 
 from scenarios.config import SCHEMA, ScenarioError, load_scenario, scenario_from_mapping
-from scenarios.sweep import SweepError, SweepPlan, load_sweep
+from scenarios.sweep import SweepError, load_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -192,7 +192,7 @@ def test_mutated_sweep_files_load_or_fail_in_one_line(tmp_path: Path, mutation) 
     table = tomllib.loads(text)
     fixed, grid = table.get("fixed", {}), table["grid"]
     expected = [{**fixed, **dict(zip(grid, combo, strict=True))} for combo in itertools.product(*grid.values())]
-    assert sorted(map(SweepPlan.point_id, plan.points)) == sorted(map(SweepPlan.point_id, expected)), plan.points
+    assert sorted(map(plan.point_id, plan.points)) == sorted(map(plan.point_id, expected)), plan.points
     assert set(plan.swept_keys) == set(grid)
 
 

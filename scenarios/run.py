@@ -71,7 +71,8 @@ def execute(scenario_path: str | Path, *, backend: str, out_dir: Path, overrides
 
             # writes DIR/tlogs/ itself; its metrics add vehicles_lost, offboard_dropouts, ...
             kw = {} if sitl_options is None else {"options": sitl_options}  # scenarios.sitl.SitlOptions
-            result = run_sitl(scenario, stage, speed_factor=speed_factor, progress=progress.update, **kw)
+            result = run_sitl(scenario, stage, speed_factor=speed_factor, progress=progress.update,
+                              record_path=record_path, **kw)
             arrays = run_arrays(result.recorder)
             if twin and twins.wants_twin(scenario):
                 def fly_twin(path: str | Path, out: Path, over: dict[str, Any]) -> None:

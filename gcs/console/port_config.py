@@ -63,6 +63,9 @@ class GcsPortConfig:
     web: WebOptions | None = None  # also serve the 3-D view (swarmgcs view) from this loop
     record_inputs: Path | None = None  # the operator's samples as a recording (RUN_DIR/inputs.jsonl)
     record_header: dict[str, Any] | None = None  # its header's extra fields (scenario, seed, made)
+    # run the GCS on a lockstep clock listening here (gcs.loop.lockstep; ``gcs.speed_factor`` its
+    # ceiling): the vehicles, started with this address, step only as it grants (swarmgcs soak)
+    lockstep: tuple[str, int] | None = None
 
 
 @dataclass(frozen=True)

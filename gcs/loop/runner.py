@@ -24,9 +24,9 @@ from gcs.link import Fleet, Link, LinkEvent
 from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
 from gcs.loop.aids import live_figures, mean_push_ned, pulled_toward_solid
-from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
+from gcs.loop.tick_costs import TickCosts
 from gcs.loop.ticklog import TickLog, tuning_changes
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
@@ -113,7 +113,6 @@ class SwarmLoop:
         self._heading_known = np.zeros(_SYSIDS, dtype=bool)
         self._yaw = np.zeros(_SYSIDS)  # the last yaw setpoint per vehicle
         self._yaw_known = np.zeros(_SYSIDS, dtype=bool)
-        self._report_ages = ReportAges(1.0 / self.rate_hz)  # dead reckoning under loss (report_age.py)
         self._tick = 0
         self._running = False
         self._stop = asyncio.Event()
@@ -124,8 +123,8 @@ class SwarmLoop:
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
-        self.tick_compute_s: list[float] = []  # wall time per tick, for benchmarks
-        self.tick_cpu_s: list[float] = []  # CPU time per tick (what the tick costs, whatever else runs)
+        # wall and CPU time per tick (CPU: what the tick costs, whatever else runs), bounded
+        self.tick_costs = TickCosts()
         self.late_ticks = 0
         self.source_errors = 0
         self.tick_errors = 0
@@ -284,7 +283,7 @@ class SwarmLoop:
         n = fleet.n
         rows = sysids.astype(np.intp)
         out_now, in_set, eligible, members, present, heading, yaw, joining_n = self._select(fleet, rows)
-        report_age = self._report_ages.update(sysids, fleet.pos_ned, t_s)
+        report_age = fleet.position_age_s()  # by the vehicles' own stamps (gcs/link/position_time.py)
         member_ids = set(sysids[members].tolist())
         self._swarm_events(t_s, fleet, in_set, eligible, member_ids)
         if joining_n:
@@ -369,8 +368,7 @@ class SwarmLoop:
                        "pos_ned": np.round(np.nan_to_num(fleet.pos_ned), 3).tolist(),
                        "vel_ned": np.round(np.nan_to_num(fleet.vel_ned), 3).tolist()})
         self._tick += 1
-        self.tick_compute_s.append(time.perf_counter() - wall0)
-        self.tick_cpu_s.append(time.thread_time() - cpu0)
+        self.tick_costs.add(time.perf_counter() - wall0, time.thread_time() - cpu0)
         self._snapshot = snap
         self._new_snapshot.set()
         for listener in self.tick_listeners:

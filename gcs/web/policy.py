@@ -1,15 +1,19 @@
-"""Who may connect to the 3-D view and who may steer through it: the server's security policy.
+"""Who may do what with the 3-D view's server: the security policy, apart from the serving.
 
-* **Bind**: loopback needs nothing; any other address needs ``allow_remote=True``, and then a
-  random token (``secrets.token_urlsafe(18)``) guards control.
-* **Origin**: a browser handshake whose ``Origin`` is not the page's own host and port is refused
-  (a web site the operator visits must not drive the swarm through ``ws://127.0.0.1``); clients
-  that send no ``Origin`` (tools, tests) are accepted.
-* **Token**: compared in constant time (``hmac.compare_digest``); viewing needs none.
-* **Limits**: at most ``MAX_CLIENTS`` pages; at most ``MAX_CONTROL_PER_S`` control messages a
-  second per page (a token bucket), more are dropped.
-
-Pure decisions on plain values: the server (``gcs.web.server``) asks, counts and answers.
+- **Binding**: loopback by default; any other address only with ``allow_remote`` (``swarmgcs
+  view --allow-remote``), and then control needs a token.
+- **Token**: none on loopback, a random one (``secrets.token_urlsafe``, 18 bytes) beyond it
+  unless one is given; compared in constant time (``hmac.compare_digest``). Without it a page
+  sees the frames but its control messages are refused and counted.
+- **Origin**: a page on a foreign Origin is refused at the WebSocket handshake, so a web site
+  the operator visits cannot drive the swarm through ``ws://127.0.0.1``; a client with no Origin
+  header is not a browser (tests, tools) and has nothing to protect against here.
+- **Headers**: every HTTP answer says ``no-store``, ``nosniff`` and a Content-Security-Policy
+  that allows the page's own scripts and sockets only.
+- **Files**: an asset is a file directly in the bundle's folder, never a dotfile, never a path
+  that resolves elsewhere.
+- **Limits**: at most ``MAX_CLIENTS`` pages; at most ``MAX_CONTROL_PER_S`` control messages (xr,
+  gamepad) a second per page (a token bucket; more are dropped and counted).
 """
 
 from __future__ import annotations
@@ -18,14 +22,18 @@ import hmac
 import ipaddress
 import secrets
 import time
-from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-__all__ = ["MAX_CLIENTS", "MAX_CONTROL_PER_S", "AccessPolicy", "RateBucket", "is_loopback"]
+__all__ = ["MAX_CLIENTS", "MAX_CONTROL_PER_S", "MAX_XR_PER_S", "AccessPolicy", "RateBucket", "asset_path", "is_loopback",
+           "response_headers"]
 
 MAX_CLIENTS = 16
-MAX_CONTROL_PER_S = 240  # per page; a headset sends 72-120 xr messages a second, a gamepad page 60
+MAX_CONTROL_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120 xr, a gamepad page 60)
+MAX_XR_PER_S = MAX_CONTROL_PER_S  # the name before the gamepad shared the bucket
+_CSP = ("default-src 'self'; connect-src 'self' ws: wss:; style-src 'self' 'unsafe-inline'; "
+        "img-src 'self' data:")
 
 
 def is_loopback(host: str) -> bool:
@@ -38,49 +46,61 @@ def is_loopback(host: str) -> bool:
 
 
 class AccessPolicy:
-    """The bind, origin and token rules for one server."""
+    """The binding rule, the token and the origin check for one server."""
 
     def __init__(self, host: str, token: str | None = None, allow_remote: bool = False) -> None:
-        self.loopback = is_loopback(host)
-        if not self.loopback and not allow_remote:
+        if not is_loopback(host) and not allow_remote:
             raise ValueError(f"binding {host!r} (beyond loopback) needs allow_remote=True (swarmgcs view --allow-remote)")
+        self.loopback = is_loopback(host)
         self.token = token if token is not None else (None if self.loopback else secrets.token_urlsafe(18))
 
     @property
     def control_needs_token(self) -> bool:
         return self.token is not None
 
-    @staticmethod
-    def origin_ok(origin: str | None, request_host: str) -> bool:
-        """A handshake's ``Origin`` header against the host:port the page was asked for."""
-        if origin is None:  # not a browser (tests, tools): nothing to protect against here
-            return True
-        try:
-            return urlsplit(origin).netloc == request_host
-        except ValueError:
-            return False
-
     def token_ok(self, token: Any) -> bool:
         return isinstance(token, str) and self.token is not None and hmac.compare_digest(token, self.token)
 
     def authorised(self, token: Any) -> bool:
-        """May a connection presenting ``token`` (or nothing) steer? Always on a token-free server."""
+        """May a page that shows ``token`` send control messages?"""
         return self.token is None or self.token_ok(token)
+
+    @staticmethod
+    def origin_ok(origin: str | None, host: str) -> bool:
+        """A handshake's Origin header against the Host it was sent to."""
+        if origin is None:  # not a browser (tests, tools): nothing to protect against here
+            return True
+        try:
+            netloc = urlsplit(origin).netloc
+        except ValueError:
+            return False
+        return netloc == host
+
+
+def response_headers() -> dict[str, str]:
+    return {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff", "Content-Security-Policy": _CSP}
+
+
+def asset_path(dist_dir: Path, name: str) -> Path | None:
+    """The file ``name`` of the bundle in ``dist_dir``, or None when it may not be served."""
+    path = (dist_dir / name).resolve()
+    if path.parent != dist_dir.resolve() or not path.is_file() or name.startswith("."):
+        return None
+    return path
 
 
 class RateBucket:
-    """A token bucket: ``rate_per_s`` tokens a second, at most ``rate_per_s`` saved up."""
+    """A token bucket of ``per_s`` tokens a second, ``per_s`` deep."""
 
-    def __init__(self, rate_per_s: float = MAX_CONTROL_PER_S, monotonic: Callable[[], float] = time.monotonic) -> None:
-        self.rate = float(rate_per_s)
-        self._monotonic = monotonic
-        self.level = self.rate
-        self._t = monotonic()
+    def __init__(self, per_s: float = MAX_CONTROL_PER_S) -> None:
+        self.per_s = float(per_s)
+        self.level = self.per_s
+        self.t = time.monotonic()
 
     def take(self) -> bool:
-        now = self._monotonic()
-        self.level = min(self.rate, self.level + (now - self._t) * self.rate)
-        self._t = now
+        now = time.monotonic()
+        self.level = min(self.per_s, self.level + (now - self.t) * self.per_s)
+        self.t = now
         if self.level < 1.0:
             return False
         self.level -= 1.0

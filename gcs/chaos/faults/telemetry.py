@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.chaos.hostile_peer import HostilePeer
+from gcs.chaos.scripted_peer import ScriptedPeer
 from gcs.chaos.recorder import Recorder, classify, fill_outcome, settle
 from gcs.chaos.rig import REF, FaultOutcome, Rig, bring_up, chaos_environment, land, open_gcs, running_vehicles
 from gcs.loop import LoopSnapshot
@@ -19,8 +19,8 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
     n_real = rig.n - 1
     async with running_vehicles(rig, offset, count=n_real):
         hostile_id = rig.n
-        peer = HostilePeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
-                           period_s=0.1 / rig.speed_factor)
+        peer = ScriptedPeer(hostile_id, 14540 + offset, origin=REF, pos_ned=(60.0, 60.0, 0.0),
+                            heartbeat_s=0.1 / rig.speed_factor, full_telemetry=True)
         try:
             # the hostile peer is no PX4 (it answers no parameters and takes no fence): its pre-flight
             # refusal is overridden, as an operator would, so that it can fly with the others
@@ -50,10 +50,14 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 gcs.loop.tick_listeners.append(watch)
                 sysids = await bring_up(gcs, None, rig.n)
                 t0 = gcs.clock.now()
+                flags: list[bool | None] = []  # the Fleet's telemetry_ok for the hostile vehicle, end of each phase
                 for kind in ("good", "nan", "inf", "absurd", "good"):
                     peer.telemetry = kind
                     phases.append((gcs.clock.now(), kind))
                     await gcs.clock.sleep(3.0)
+                    fleet = gcs.fleet()
+                    flags.append(bool(fleet.telemetry_ok[fleet.slot_of(hostile_id)]) if hostile_id in fleet.sysid
+                                 else None)
                 o.flown_s = gcs.clock.now() - t0
                 await settle(gcs)
                 state = classify(gcs, ignore={hostile_id})
@@ -62,12 +66,12 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 o.extra["member_ticks_while_bad"] = {k: fed_bad.count(k) for k in ("nan", "inf", "absurd")}
                 o.extra["bad_setpoint_ticks"] = len(bad_setpoints)
                 o.extra["hostile_reported"] = sorted(set(reported))[:6]
-                o.extra["hostile_setpoints_finite"] = bool(np.isfinite(np.array(peer.setpoints or [(0, 0, 0)])).all())
-                fleet = gcs.fleet()
-                flag = getattr(fleet, "telemetry_ok", None)
-                o.extra["fleet_shows_telemetry_ok"] = flag is not None
+                o.extra["hostile_setpoints_finite"] = bool(np.isfinite(np.array([(m.vx, m.vy, m.vz) for m in peer.setpoints] or [(0, 0, 0)])).all())
+                o.extra["telemetry_ok_by_phase"] = dict(zip(("good", "nan", "inf", "absurd", "good_again"), flags,
+                                                             strict=True))
                 o.extra["landed"] = await land(gcs, [s for s in sysids if s != hostile_id])
                 o.ok = (not fed_bad and not bad_setpoints and len(state["flying"]) == n_real
-                        and o.separation_breaches == 0 and any("telemetry" in r for r in reported))
+                        and o.separation_breaches == 0 and any("telemetry" in r for r in reported)
+                        and flags == [True, False, False, False, True])
         finally:
             peer.close()

@@ -1,12 +1,15 @@
 """The page itself: ``index.html`` and the bundle's assets from the built folder (package data
-``gcs/web/static``), with headers that keep a browser from caching, sniffing or loading anything
-from elsewhere; a plain page saying how to build the bundle when it is missing."""
+``gcs/web/static``); a plain page saying how to build the bundle when it is missing. Which files
+may be served and the headers every answer carries are the security policy's
+(``gcs.web.policy.asset_path``, ``response_headers``): this module only serves."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from aiohttp import web
+
+from .policy import asset_path, response_headers
 
 __all__ = ["NOT_BUILT_PAGE", "StaticFiles"]
 
@@ -19,10 +22,6 @@ NOT_BUILT_PAGE = """<!doctype html><html><head><meta charset="utf-8"><title>swar
 <code>cd web &amp;&amp; npm ci &amp;&amp; npm run build</code>.</p>
 <p id="swarmgcs-not-built">bundle missing</p></body></html>
 """
-
-HEADERS = {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff",
-           "Content-Security-Policy": "default-src 'self'; connect-src 'self' ws: wss:; "
-                                      "style-src 'self' 'unsafe-inline'; img-src 'self' data:"}
 
 
 class StaticFiles:
@@ -41,12 +40,11 @@ class StaticFiles:
         page = self.dist_dir / "index.html"
         if not page.is_file():
             return web.Response(text=NOT_BUILT_PAGE.format(dist=self.dist_dir), content_type="text/html",
-                                headers=HEADERS)
-        return web.FileResponse(page, headers=HEADERS)
+                                headers=response_headers())
+        return web.FileResponse(page, headers=response_headers())
 
     async def asset(self, request: web.Request) -> web.StreamResponse:
-        name = request.match_info["name"]
-        path = (self.dist_dir / name).resolve()
-        if path.parent != self.dist_dir.resolve() or not path.is_file() or name.startswith("."):
+        path = asset_path(self.dist_dir, request.match_info["name"])
+        if path is None:
             raise web.HTTPNotFound()
-        return web.FileResponse(path, headers=HEADERS)
+        return web.FileResponse(path, headers=response_headers())

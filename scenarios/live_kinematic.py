@@ -42,6 +42,7 @@ from scenarios.config import Scenario
 __all__ = ["KinematicPort", "kinematic_fleet"]
 
 LANDED_IN_AIR = 2  # MAV_LANDED_STATE_IN_AIR
+MAX_LAG_S = 0.5  # a step later than this (wall clock) restarts the pacing from it
 
 
 class _Stopped(Exception):
@@ -160,15 +161,20 @@ class KinematicPort:
         self._ready.set()
         self.note("kinematic", f"{sc.n_agents} agents, {sc.duration_s:g} s at {self.speed_factor:g}x real time, seed {sc.seed}")
         self.note("kinematic", "no vehicles: fleet actions and tuning changes are refused")
-        wall0 = time.monotonic()
+        wall0: float | None = None  # the wall time of t = 0, set at the first step (after numba compiled)
         flown = 0
 
         def on_step(k: int, state: Any, pair: ControllerPair | None, u: np.ndarray | None, detail: Any) -> None:
-            nonlocal flown
+            nonlocal flown, wall0
             flown = k + 1  # the recording holds this step's sample: a replay of flown steps ends here
             self.trajectory.append(_Tick(state.t_s, state.pos_ned, state.heading_ned))
-            # pacing: shown when its time comes; the wait returns early only when quitting
-            if self._stop.wait(max(0.0, wall0 + state.t_s / self.speed_factor - time.monotonic())):
+            # pacing: shown when its time comes; the wait returns early only when quitting. A step
+            # that comes late (the compile, a loaded box) moves the clock on instead of racing to
+            # catch up: the person never sees the swarm fast-forward (the recording is per step)
+            now = time.monotonic()
+            if wall0 is None or now - (wall0 + state.t_s / self.speed_factor) > MAX_LAG_S:
+                wall0 = now - state.t_s / self.speed_factor
+            if self._stop.wait(max(0.0, wall0 + state.t_s / self.speed_factor - now)):
                 raise _Stopped
             self._publish(k, state, pair, u, detail)
 

@@ -33,7 +33,9 @@ async def test_keyboard_hands_in_the_real_console_steer_the_model(tmp_path: Path
     sc = load_scenario(path)
     kb = make_source({"kind": "keyboard"}, environment=sc.environment, seed=sc.seed)
     tap = SourceTap(kb, "keyboard", record=tmp_path / "inputs.jsonl")
-    port = KinematicPort(sc, tap, run_dir=tmp_path, speed_factor=4.0, scenario_file=path)
+    # real time: the swarm reaches the wall (60 m ahead, where the model sheds a push into it) after
+    # ~20 s, not 5 s; at 4x a loaded box that was slow to deliver the keys had it at the wall first
+    port = KinematicPort(sc, tap, run_dir=tmp_path, speed_factor=1.0, scenario_file=path)
     port.start()
     app = make_console(port, oplog_path=tmp_path / "operator.jsonl")
     async with app.run_test(size=(160, 50)) as pilot:

@@ -8,6 +8,7 @@ changes, the shipped file no longer matches its run and the second test says how
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -46,9 +47,22 @@ def test_a_recorded_scripted_run_replays_to_the_same_swarm(tmp_path: Path) -> No
     assert flown(other.metrics) != flown(scripted.metrics)
 
 
+def close(a: Any, b: Any, rel: float = 1e-9) -> bool:
+    """Equal, floats to ``rel``: the shipped file was written on another CPU, whose numpy sums in
+    another order (the spawn's centroid differs in the last bit at step 0, 1e-13 after 35 s); a
+    changed model or operator moves the figures by far more."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(close(a[k], b[k], rel) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(close(x, y, rel) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and isinstance(b, float):
+        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12) or (math.isnan(a) and math.isnan(b))
+    return a == b
+
+
 def test_the_shipped_recording_replays_to_the_run_that_made_it() -> None:
     made = run_kinematic(load_scenario("canyon", SHIPPED_RUN))
     replayed = run_kinematic(load_scenario("canyon", as_replay(SHIPPED_RUN, SHIPPED)))
-    assert flown(replayed.metrics) == flown(made.metrics), (
+    assert close(flown(replayed.metrics), flown(made.metrics)), (
         f"{SHIPPED.name} no longer replays to the scripted run that made it (the model or the canyon "
         f"operator changed since it was recorded): remake it with `{REGENERATE}`")

@@ -83,6 +83,8 @@ def main() -> int:
     ap.add_argument("--hold-n-m", type=float, default=22.0)
     ap.add_argument("--done-n-m", type=float, default=75.0)
     ap.add_argument("--max-presses", type=int, default=8, help="per look (a person holding a key)")
+    ap.add_argument("--screens", type=float, nargs="*", default=[],
+                    help="loop times (s) at which to save the screen to OUT/screen-T.txt")
     ap.add_argument("--look-s", type=float, default=0.5, help="wall seconds between looks")
     args = ap.parse_args()
 
@@ -120,6 +122,9 @@ def main() -> int:
                 break
             if not {"t", "m", "n", "e", "left", "right"} <= seen.keys():
                 continue
+            for at in [a for a in args.screens if seen["t"] >= a]:
+                (args.out / f"screen-{at:g}.txt").write_text(screen, encoding="utf-8")
+                args.screens.remove(at)
             log.write(f"t {seen['t']:.1f}  m_group {seen['m']:.2f}  centroid N {seen['n']:.1f} E {seen['e']:.1f}  active {seen.get('active')}  "
                       f"left w {seen['left'][0]:.2f} {seen['left'][1]:+.1f} m E  right w {seen['right'][0]:.2f} "
                       f"{seen['right'][1]:+.1f} m N\n")

@@ -72,6 +72,15 @@ def regression_figures() -> dict:
     return {k: m.get(k) for k in REGRESSION_KEYS}
 
 
+# The step times (engaged, traversed) are exact; the other figures are floats a 90 s mill carries
+# from the last bit of numpy's sums, whose order depends on the CPU's vector width (the shepherd
+# reads the swarm through them): the stored figures, written on another box, are met only to 8e-4
+# (turn_agreement; goal speed 5e-7) on an AVX2 one with the same code, and turning the AVX2 paths
+# off (NPY_DISABLE_CPU_FEATURES=X86_V3) moves them as much again. A change to the model moves more.
+EXACT_KEYS = ("engaged_at_s", "traversed_at_s")
+FLOAT_REL = 5e-3
+
+
 def test_canyon_milling_seed1_is_the_stored_run() -> None:
     """Numbers tied to code: seed 1 (90 s) equals the stored figures. After a change that is
     meant to move them: python -m tests.scenarios.test_science, and say why in the commit."""
@@ -79,7 +88,11 @@ def test_canyon_milling_seed1_is_the_stored_run() -> None:
     now = regression_figures()
     assert now.keys() == stored.keys()
     for k, v in stored.items():
-        assert now[k] == (pytest.approx(v, rel=1e-9, abs=1e-12) if isinstance(v, float) else v), k
+        if isinstance(v, float):
+            rel = 1e-9 if k in EXACT_KEYS else FLOAT_REL
+            assert now[k] == pytest.approx(v, rel=rel, abs=1e-12), k
+        else:
+            assert now[k] == v, k
 
 
 if __name__ == "__main__":

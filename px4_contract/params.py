@@ -76,6 +76,8 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_Z_VEL_MAX_DN", ParamType.REAL32, 1.5, "m/s", "max descent velocity", 0.5, 4),
     ParamSpec("MPC_TILTMAX_AIR", ParamType.REAL32, 45.0, "deg", "max tilt in air", 20, 89),
     ParamSpec("MPC_ACC_HOR", ParamType.REAL32, 3.0, "m/s^2", "horizontal acceleration (auto)", 2, 15),
+    ParamSpec("MPC_XY_CRUISE", ParamType.REAL32, 5.0, "m/s", "default horizontal velocity in mission", 3, 20),
+    ParamSpec("NAV_ACC_RAD", ParamType.REAL32, 10.0, "m", "default acceptance radius", 0.05, 200),
     ParamSpec("MPC_LAND_SPEED", ParamType.REAL32, 0.7, "m/s", "landing descent speed", 0.6, 4),
     ParamSpec("MPC_TKO_SPEED", ParamType.REAL32, 1.5, "m/s", "take-off climb speed", 1, 5),
     ParamSpec("MPC_XY_VEL_P_ACC", ParamType.REAL32, 1.8, "1/s", "horizontal velocity P gain", 1.2, 5),

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from gcs.types import NOISE_ORDERS, CouzinParams, Environment, InfluenceSign, Tuning, Wall
+from gcs.targets import Groups, TargetError
 
 __all__ = [
     "SCHEMA",
@@ -108,7 +109,7 @@ SCHEMA: dict[str, Key] = {
     "operator.kind": Key("str", "none", "who steers: none, or a vr_input source kind"),
 }
 
-SECTIONS = sorted({k.split(".")[0] for k in SCHEMA})
+SECTIONS = sorted({k.split(".")[0] for k in SCHEMA} | {"groups"})  # [groups]: name = [sysids] (gcs.targets)
 WALL_KEYS = {"north_m": 0.0, "thickness_m": 2.0, "gap_east_min_m": -4.0, "gap_east_max_m": 4.0}
 
 
@@ -123,6 +124,7 @@ class Scenario:
     environment: Environment
     tuning: Tuning
     operator: Mapping[str, Any] = field(default_factory=dict)  # {"kind": ..., **kind keys}
+    groups: Groups = field(default_factory=Groups)  # [groups]: named sets of sysids for fleet actions and waves
 
     @property
     def n_agents(self) -> int:
@@ -287,7 +289,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
         origin[key] = "--set"
     values: dict[str, Any] = {}
     for key, value in flat.items():
-        if key.startswith("operator."):
+        if key.startswith(("operator.", "groups.")):
             continue
         if key not in SCHEMA:
             raise _fail(origin[key], key, f"unknown key{_suggest(key, list(SCHEMA))}")
@@ -295,6 +297,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
     for key, spec in SCHEMA.items():
         if key not in values and not key.startswith("operator."):
             values[key] = spec.default
+    groups = _resolve_groups(flat, origin)
     if values["spawn.density"] is not None and values["spawn.radius_m"] is not None:
         raise _fail(source, "spawn.radius_m", "set either spawn.density or spawn.radius_m, not both")
     operator = _resolve_operator(flat, source)
@@ -329,7 +332,19 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
     tuning = Tuning(alpha=values["influence.alpha"], K=values["influence.K"], B=values["influence.B"],
                     sign=InfluenceSign(values["influence.sign"]), u_max=values["influence.u_max"] or None)
     return Scenario(name=name, source=source, values=values, couzin=couzin, environment=environment,
-                    tuning=tuning, operator=operator)
+                    tuning=tuning, operator=operator, groups=groups)
+
+
+def _resolve_groups(flat: Mapping[str, Any], origin: Mapping[str, str]) -> Groups:
+    """The ``[groups]`` table (name = [sysids] or "1-4,7"), in file order; one line on a bad entry."""
+    table = {k.removeprefix("groups."): v for k, v in flat.items() if k.startswith("groups.")}
+    if not table:
+        return Groups()
+    first = next(k for k in flat if k.startswith("groups."))
+    try:
+        return Groups.from_table(table, where=f"{origin[first]}: groups")
+    except TargetError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:

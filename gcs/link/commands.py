@@ -45,8 +45,9 @@ class CommandResult:
     outcome: CommandOutcome
     mav_result: MavResult | int | None = None
     attempts: int = 0
-    elapsed_s: float = 0.0
+    elapsed_s: float = 0.0  # from the first send to the final ACK (or the give-up)
     detail: str = ""
+    sent_s: float = math.nan  # link-clock time of the first send (NaN: never sent)
 
     @property
     def ok(self) -> bool:
@@ -108,9 +109,10 @@ class Commands:
                         deadline = clock.now() + core.config.in_progress_timeout_s
                         continue
                     outcome = CommandOutcome.ACCEPTED if result == MavResult.ACCEPTED else CommandOutcome.REJECTED
-                    return CommandResult(sysid, int(command), outcome, result, attempt + 1, clock.now() - t0)
+                    return CommandResult(sysid, int(command), outcome, result, attempt + 1, clock.now() - t0,
+                                         sent_s=t0)
         return CommandResult(sysid, int(command), CommandOutcome.TIMEOUT, None, attempts, clock.now() - t0,
-                             f"no COMMAND_ACK after {attempts} x {timeout_s} s")
+                             f"no COMMAND_ACK after {attempts} x {timeout_s} s", sent_s=t0)
 
     # ------------------------------------------------------------------ verbs
     async def set_mode(self, sysid: int, mode: FlightMode) -> CommandResult:

@@ -8,12 +8,14 @@ why. Nothing here knows Couzin; it drives a ``Link``.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 
 from gcs.link import CommandOutcome, CommandResult, Link
 from gcs.link.enums import MavLandedState, MavResult
+from gcs.loop.proof import ARMED, DISARMED, PROOF_TIMEOUT_S, Proof, mode_is
 from px4_contract import FlightMode
 
 __all__ = ["ActionRow", "GroupResult", "KillMethod", "arm_all", "disarm_all", "hold_all", "kill_all", "land_all",
@@ -23,11 +25,26 @@ __all__ = ["ActionRow", "GroupResult", "KillMethod", "arm_all", "disarm_all", "h
 
 @dataclass(frozen=True, slots=True)
 class ActionRow:
+    """One vehicle's result: the COMMAND_ACK *and* the state change it should cause (``proof``),
+    with the link-clock times of the send, the ACK and the observed change (NaN: none)."""
+
     sysid: int
     ok: bool
     outcome: str  # CommandOutcome value, or "confirmed"/"not_confirmed" for state checks
     detail: str = ""
     attempts: int = 0
+    sent_s: float = math.nan
+    ack_s: float = math.nan
+    proof_s: float = math.nan
+    proof: str = ""  # what was observed ("mode AUTO_LAND"), or what was awaited in vain
+
+    @property
+    def ack_after_s(self) -> float:
+        return self.ack_s - self.sent_s
+
+    @property
+    def proof_after_s(self) -> float:
+        return self.proof_s - self.sent_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,17 +64,66 @@ class GroupResult:
     def failed(self) -> list[ActionRow]:
         return [r for r in self.rows if not r.ok]
 
+    @property
+    def sysids(self) -> list[int]:
+        return [r.sysid for r in self.rows]
+
+    @staticmethod
+    def _spread(values: list[float]) -> float:
+        finite = [v for v in values if math.isfinite(v)]
+        return max(finite) - min(finite) if len(finite) >= 2 else (0.0 if finite else math.nan)
+
+    @property
+    def send_skew_s(self) -> float:
+        """Latest minus earliest first send over the target (how concurrent the fan-out was)."""
+        return self._spread([r.sent_s for r in self.rows])
+
+    @property
+    def ack_skew_s(self) -> float:
+        """Latest minus earliest COMMAND_ACK over the target (link clock)."""
+        return self._spread([r.ack_s for r in self.rows])
+
+    @property
+    def proof_skew_s(self) -> float:
+        """Latest minus earliest observed state change over the target."""
+        return self._spread([r.proof_s for r in self.rows])
+
+    def skew_text(self) -> str:
+        parts = [f"{name} skew {v * 1e3:.0f} ms" for name, v in (("send", self.send_skew_s), ("ACK", self.ack_skew_s),
+                                                                  ("proof", self.proof_skew_s)) if math.isfinite(v)]
+        return ", ".join(parts)
+
     def describe(self) -> str:
         if not self.rows:
             return f"{self.action}: no vehicles"
         bad = "; ".join(f"sysid {r.sysid}: {r.outcome} {r.detail}".strip() for r in self.failed)
-        return f"{self.action}: {len(self.succeeded)}/{len(self.rows)} ok" + (f" ({bad})" if bad else "")
+        skew = self.skew_text() if len(self.rows) > 1 else ""
+        return (f"{self.action}: {len(self.succeeded)}/{len(self.rows)} ok" + (f" ({bad})" if bad else "")
+                + (f" [{skew}]" if skew else ""))
 
 
 def _row(result: CommandResult) -> ActionRow:
     mav = f"{result.mav_result.name if hasattr(result.mav_result, 'name') else result.mav_result}"
     detail = result.detail or (mav if result.outcome == CommandOutcome.REJECTED else "")
-    return ActionRow(result.sysid, result.ok, str(result.outcome), detail, result.attempts)
+    ack = result.sent_s + result.elapsed_s if result.outcome in (CommandOutcome.ACCEPTED, CommandOutcome.REJECTED) \
+        else math.nan
+    return ActionRow(result.sysid, result.ok, str(result.outcome), detail, result.attempts, result.sent_s, ack)
+
+
+async def _proven(link: Link, result: CommandResult, proof: Proof | None,
+                  timeout_s: float = PROOF_TIMEOUT_S) -> ActionRow:
+    """The ACK's row, and for an ACCEPTED command the observed state change within ``timeout_s``
+    (link clock): ACCEPTED without the change is a failure (``not_confirmed``)."""
+    row = _row(result)
+    if not result.ok or proof is None:
+        return row
+    ok = await link.wait_for_state(result.sysid, proof.holds, timeout_s)
+    rec = link.record(result.sysid)
+    if ok:
+        return dataclasses.replace(row, outcome="confirmed", proof_s=link.clock.now(), proof=proof.what)
+    now = proof.describe_state(rec) if rec is not None else "not heard"
+    return dataclasses.replace(row, ok=False, outcome="not_confirmed", proof=proof.what,
+                               detail=f"ACCEPTED, but no {proof.what} within {timeout_s:g} s ({now})")
 
 
 async def _fan_out(action: str, sysids: Sequence[int], one: Callable[[int], Awaitable[ActionRow]]) -> GroupResult:
@@ -79,13 +145,13 @@ async def _fan_out(action: str, sysids: Sequence[int], one: Callable[[int], Awai
 
 async def arm_all(link: Link, sysids: Sequence[int], *, force: bool = False) -> GroupResult:
     async def one(s: int) -> ActionRow:
-        return _row(await link.arm(s, force=force))
+        return await _proven(link, await link.arm(s, force=force), ARMED)
     return await _fan_out("arm", sysids, one)
 
 
 async def disarm_all(link: Link, sysids: Sequence[int], *, force: bool = False) -> GroupResult:
     async def one(s: int) -> ActionRow:
-        return _row(await link.disarm(s, force=force))
+        return await _proven(link, await link.disarm(s, force=force), DISARMED)
     return await _fan_out("disarm", sysids, one)
 
 
@@ -121,9 +187,12 @@ async def takeoff_all(link: Link, sysids: Sequence[int], alt_m: float, *, separa
         target = heights[s]
         reached = await link.wait_for_state(
             s, lambda r: math.isfinite(r.relative_alt_m) and abs(r.relative_alt_m - target) < tolerance_m, timeout_s)
+        row = _row(result)
         if not reached:
-            return ActionRow(s, False, "not_confirmed", f"not at {target:.1f} m within {timeout_s} s", result.attempts)
-        return ActionRow(s, True, "confirmed", f"at {target:.1f} m", result.attempts)
+            return dataclasses.replace(row, ok=False, outcome="not_confirmed", proof=f"at {target:.1f} m",
+                                       detail=f"not at {target:.1f} m within {timeout_s} s")
+        return dataclasses.replace(row, outcome="confirmed", detail=f"at {target:.1f} m", proof=f"at {target:.1f} m",
+                                   proof_s=link.clock.now())
     return await _fan_out("takeoff", sysids, one)
 
 
@@ -143,41 +212,45 @@ async def start_offboard(link: Link, sysids: Sequence[int], *, lead_s: float = 1
                 break
             await link.clock.sleep(0.5)
             result = await link.set_mode(s, FlightMode.OFFBOARD)
-        if not result.ok:
-            return _row(result)
-        ok = await link.wait_for_state(s, lambda r: r.custom_mode == FlightMode.OFFBOARD, confirm_s)
-        return ActionRow(s, ok, "confirmed" if ok else "not_confirmed",
-                         "" if ok else "HEARTBEAT never showed OFFBOARD", result.attempts)
+        row = await _proven(link, result, mode_is(FlightMode.OFFBOARD), confirm_s)
+        if not row.ok and row.outcome == "not_confirmed":
+            row = dataclasses.replace(row, detail="HEARTBEAT never showed OFFBOARD")
+        return row
     return await _fan_out("offboard", sysids, one)
 
 
 async def _mode_then_unstream(link: Link, action: str, sysids: Sequence[int],
-                              send: Callable[[int], Awaitable[CommandResult]]) -> GroupResult:
+                              send: Callable[[int], Awaitable[CommandResult]], proof: Proof) -> GroupResult:
     async def one(s: int) -> ActionRow:
         result = await send(s)
         if result.ok:
             link.stop_stream(s)
-        return _row(result)
+        return await _proven(link, result, proof)
     return await _fan_out(action, sysids, one)
 
 
+HOLD_PROOF = mode_is(FlightMode.AUTO_LOITER)
+LAND_PROOF = mode_is(FlightMode.AUTO_LAND)
+RTL_PROOF = mode_is(FlightMode.AUTO_RTL)
+
+
 async def hold_all(link: Link, sysids: Sequence[int]) -> GroupResult:
-    return await _mode_then_unstream(link, "hold", sysids, link.hold)
+    return await _mode_then_unstream(link, "hold", sysids, link.hold, HOLD_PROOF)
 
 
 async def land_all(link: Link, sysids: Sequence[int]) -> GroupResult:
-    return await _mode_then_unstream(link, "land", sysids, link.land)
+    return await _mode_then_unstream(link, "land", sysids, link.land, LAND_PROOF)
 
 
 async def rtl_all(link: Link, sysids: Sequence[int]) -> GroupResult:
-    return await _mode_then_unstream(link, "rtl", sysids, link.return_to_launch)
+    return await _mode_then_unstream(link, "rtl", sysids, link.return_to_launch, RTL_PROOF)
 
 
 async def leave_swarm(link: Link, sysids: Sequence[int]) -> GroupResult:
     """PX4 Hold (AUTO_LOITER: the autopilot holds the position itself), then no more setpoints.
     A vehicle whose HOLD is refused keeps its stream (the loop then holds it on zero velocity)
     rather than be left in OFFBOARD without setpoints."""
-    return await _mode_then_unstream(link, "leave", sysids, link.hold)
+    return await _mode_then_unstream(link, "leave", sysids, link.hold, HOLD_PROOF)
 
 
 async def rejoin_swarm(link: Link, sysids: Sequence[int], *, lead_s: float = 1.2, confirm_s: float = 3.0
@@ -214,6 +287,6 @@ async def kill_all(link: Link, sysids: Sequence[int], *, confirm: bool, method: 
     async def one(s: int) -> ActionRow:
         link.stop_stream(s)
         if method == KillMethod.TERMINATE:
-            return _row(await link.terminate(s))
-        return _row(await link.disarm(s, force=True))
+            return await _proven(link, await link.terminate(s), DISARMED)
+        return await _proven(link, await link.disarm(s, force=True), DISARMED)
     return await _fan_out(f"kill ({method})", sysids, one)

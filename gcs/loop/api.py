@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import asyncio
 import gc
-from collections.abc import AsyncIterator, Sequence
+import math
+from collections.abc import AsyncIterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Self
 
@@ -25,8 +26,12 @@ from gcs.clock import Clock, RealClock
 from gcs.frames import GeoPoint
 from gcs.link import Fleet, Link, LinkConfig, LinkEvent
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
-from gcs.loop import actions
+from gcs.link.mission import PlanItem
+from gcs.loop import actions, batch
 from gcs.loop.actions import ActionRow, GroupResult, KillMethod
+from gcs.loop.proof import LANDED
+from gcs.loop.waves import Spacing, WavePlan, WaveProgress, run_waves
+from px4_contract.mavlink_enums import MavMissionType
 from gcs.loop.preflight import PreflightPolicy, PreflightReport
 from gcs.loop.preflight_io import check_all
 from gcs.loop.runner import LoopConfig, LoopSnapshot, SwarmLoop
@@ -54,6 +59,8 @@ class Gcs:
         self._loop_task: asyncio.Task[None] | None = None
         self._policy: PreflightPolicy | None = PreflightPolicy()
         self._report = PreflightReport()
+        self._waves: WaveProgress | None = None
+        self._waves_abort = asyncio.Event()
 
     @staticmethod
     def open(config: GcsConfig, *, params: CouzinParams, environment: Environment, tuning: Tuning,
@@ -235,8 +242,14 @@ class Gcs:
 
     async def rejoin_swarm(self, sysids: Sequence[int]) -> GroupResult:
         """Put excluded vehicles back: OFFBOARD again (stream first, COMMAND_ACK, HEARTBEAT), then
-        agents of the swarm from the next tick. A vehicle that does not make it stays excluded."""
+        agents of the swarm from the next tick. A vehicle that does not make it stays excluded.
+        The pre-flight check runs first, as for a start: a vehicle that would not fail safe (its
+        parameters changed while it was out, or it rebooted) is refused unless overridden."""
         targets = self._targets(sysids)
+        await self.preflight_all(targets)
+        refusal = self._preflight_refusal("rejoin", targets)
+        if refusal is not None:
+            return refusal
         result = await actions.rejoin_swarm(self._link, targets)
         self._loop.include(result.succeeded)
         self._loop.add_to_swarm(result.succeeded)
@@ -274,12 +287,72 @@ class Gcs:
             self._loop.remove_from_swarm(targets)
         return await actions.kill_all(self._link, targets, confirm=confirm, method=method)
 
-    async def set_param_all(self, name: str, value: float, sysids: Sequence[int] | None = None) -> GroupResult:
-        async def one(s: int) -> actions.ActionRow:
-            echoed = await self._link.param_set(s, name, value)
-            ok = abs(float(echoed) - float(value)) <= 1e-6 * max(1.0, abs(float(value)))
-            return actions.ActionRow(s, ok, "accepted" if ok else "rejected", f"{name}={echoed}")
-        return await actions._fan_out(f"param {name}", self._targets(sysids), one)
+    async def set_param_all(self, name: str, value: float, sysids: Sequence[int] | None = None, *,
+                            rounds: int = 3) -> GroupResult:
+        """PARAM_SET on every target, each verified by reading it back; failures retried."""
+        return await self.set_params_all({name: value}, sysids, rounds=rounds)
+
+    async def set_params_all(self, values: Mapping[str, float], sysids: Sequence[int] | None = None, *,
+                             rounds: int = 3) -> GroupResult:
+        """Several parameters at once (gcs.loop.batch.set_params): per-vehicle report, read back,
+        ``rounds`` tries for the vehicles that failed only."""
+        return await batch.set_params(self._link, self._targets(sysids), dict(values), rounds=rounds)
+
+    async def upload_all(self, kind: str, items: Sequence[PlanItem] | Mapping[int, Sequence[PlanItem]],
+                         sysids: Sequence[int] | None = None, *, rounds: int = 3) -> GroupResult:
+        """Upload a mission, fence or rally plan (``kind``) to every target, read each back and
+        retry the failures only (gcs.loop.batch.upload_plans)."""
+        try:
+            mission_type = {"mission": MavMissionType.MISSION, "fence": MavMissionType.FENCE,
+                            "rally": MavMissionType.RALLY}[kind]
+        except KeyError:
+            raise ValueError(f"upload_all: kind must be mission, fence or rally, got {kind!r}") from None
+        targets = self._targets(sysids) if not isinstance(items, Mapping) or sysids is not None else \
+            [int(s) for s in items]
+        return await batch.upload_plans(self._link, targets, mission_type, items, rounds=rounds)
+
+    # ---------------------------------------------------------------- waves
+    @property
+    def waves(self) -> WaveProgress | None:
+        """The last wave action's progress (None: none yet)."""
+        return self._waves
+
+    def _wave_progress(self, progress: WaveProgress) -> None:
+        self._waves = progress
+        self._loop.waves = progress  # the snapshots carry it to the console
+
+    async def land_waves(self, plan: WavePlan, spacing: Spacing = Spacing()) -> GroupResult:
+        """Land wave after wave (``plan``: one group or altitude layer each, gcs.loop.waves): each
+        wave leaves the swarm and gets LAND (ACK and AUTO_LAND proven per vehicle), then the next
+        waits for the spacing (default: until the wave is on the ground and disarmed)."""
+        return await self._run_waves("land", plan, spacing, self.land_all)
+
+    async def rtl_waves(self, plan: WavePlan, spacing: Spacing = Spacing()) -> GroupResult:
+        """RTL wave after wave, as ``land_waves`` (a time or distance spacing suits RTL best)."""
+        return await self._run_waves("rtl", plan, spacing, self.rtl_all)
+
+    async def abort_waves(self) -> GroupResult:
+        """Send no further wave of the running wave action (the waves already sent fly on)."""
+        self._waves_abort.set()
+        running = self._waves
+        pending = [s for w in running.waves if w.state == "pending" for s in w.sysids] if running else []
+        return GroupResult("abort waves", tuple(ActionRow(s, True, "aborted", "not sent") for s in pending))
+
+    async def _run_waves(self, action: str, plan: WavePlan, spacing: Spacing, send) -> GroupResult:
+        if self._waves is not None and not self._waves.finished:
+            raise RuntimeError(f"{self._waves.action} waves are still running: abort them first")
+        self._waves_abort = asyncio.Event()
+
+        def position(sysid: int) -> tuple[float, float, float] | None:
+            rec = self._link.record(sysid)
+            if rec is None or not all(math.isfinite(float(x)) for x in rec.pos_local):
+                return None
+            return tuple(float(x) for x in rec.pos_local)  # type: ignore[return-value]
+
+        progress = await run_waves(action, plan, send, spacing, clock=self._link.clock, abort=self._waves_abort,
+                                   wait_state=self._link.wait_for_state, position=position, landed=LANDED.holds,
+                                   on_progress=self._wave_progress)
+        return progress.result()
 
     # the link itself, for the scenario runner and tests only (the console must not use it)
     @property

@@ -26,6 +26,7 @@ from gcs.loop.report_age import ReportAges
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.ticklog import TickLog
+from gcs.loop.waves import WaveProgress
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
 from px4_contract import FlightMode
@@ -80,6 +81,7 @@ class LoopSnapshot:
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
     excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
     preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
+    waves: WaveProgress | None = None  # the last land/RTL-in-waves action's progress (gcs.loop.waves)
 
 
 class SwarmLoop:
@@ -110,6 +112,7 @@ class SwarmLoop:
         self._new_snapshot = asyncio.Event()
         self._event_cursor = 0
         self.preflight: PreflightReport | None = None
+        self.waves: WaveProgress | None = None
         self._pending_loop_events: list[LoopEvent] = []
         self._log = TickLog(config.log_path) if config.log_path is not None else None
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
@@ -326,7 +329,7 @@ class SwarmLoop:
             autonomy_share=out.autonomy_share if out is not None else math.nan, min_separation_m=min_sep,
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
-            excluded=tuple(sorted(self._excluded)), preflight=self.preflight,
+            excluded=tuple(sorted(self._excluded)), preflight=self.preflight, waves=self.waves,
         )
         if self._log is not None:
             self._log.write(

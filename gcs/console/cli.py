@@ -25,6 +25,7 @@ from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.link_options import LinkOptions, add_link_arguments, link_options
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
+from gcs.targets import Groups
 from gcs.types import CouzinParams, Environment, Tuning
 from gcs.web.tls import TlsError, add_tls_arguments, tls_files_from_args
 from px4_contract import DEFAULT_HOME
@@ -162,7 +163,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless, keymap=tuple(keymap.items()),
-                               keymap_file=str(keymap_file or ""),
+                               keymap_file=str(keymap_file or ""), groups=scenario.groups if scenario else Groups(),
                                title=f"swarmgcs console · {where} · operator {op_cfg['kind']}")
     return cfg, settings, run_dir
 

@@ -56,14 +56,24 @@ KEYS: tuple[Key, ...] = (
         "rejoin"),
     Key("vehicle-kill", "ctrl+x", "vehicle('kill')", "kill the selected vehicle: motors off (type its sysid or kill)",
         _V, "kill"),
-    # the whole fleet
-    Key("fleet-arm", "ctrl+a", "fleet('arm_all')", "arm all (asks y/n)", _F, "arm all"),
-    Key("fleet-takeoff", "ctrl+t", "fleet('takeoff_all')", "take off all, staggered heights (asks y/n)", _F, "take off"),
+    Key("vehicle-mark", "space", "mark_vehicle", "mark/unmark the selected vehicle (fleet actions go to the marked)", _V),
+    # the fleet actions' target and groups
+    Key("fleet-target", "slash", "set_target", "fleet actions' target: all, 1-4,7 or a group name",
+        _F),
+    Key("group-define", _both("y"), "define_group", "name a group: the marked vehicles (or the target)", _F),
+    # the whole fleet, or the target (t, or the marked vehicles): a target other than all asks y/n first
+    Key("fleet-arm", "ctrl+a", "fleet('arm_all')", "arm all, or the target (asks y/n)", _F, "arm all"),
+    Key("fleet-takeoff", "ctrl+t", "fleet('takeoff_all')", "take off all, or the target, staggered heights (asks y/n)", _F,
+        "take off"),
     Key("fleet-start", "ctrl+s", "fleet('start_swarm')", "start the swarm: OFFBOARD (asks y/n)", _F, "start"),
-    Key("fleet-rtl", "ctrl+r", "fleet('rtl_all')", "return to launch, all (asks y/n)", _F, "RTL all"),
-    Key("fleet-hold", "ctrl+o", "fleet('hold_all')", "hold all (leave the swarm set, PX4 Hold)", _F),
-    Key("fleet-land", "ctrl+l", "fleet('land_all')", "land all", _F),
-    Key("fleet-kill", "ctrl+k", "fleet('kill_all')", "kill all: motors off (type KILL)", _F),
+    Key("fleet-rtl", "ctrl+r", "fleet('rtl_all')", "return to launch, all or the target (asks y/n)", _F, "RTL all"),
+    Key("fleet-hold", "ctrl+o", "fleet('hold_all')", "hold all, or the target (leave the swarm set, PX4 Hold)", _F),
+    Key("fleet-land", "ctrl+l", "fleet('land_all')", "land all, or the target", _F),
+    Key("fleet-kill", "ctrl+k", "fleet('kill_all')", "kill all, or the target: motors off (type KILL)", _F),
+    Key("fleet-land-waves", "ctrl+w", "fleet('land_waves')", "land in waves: by group, else by altitude; each "
+        "wave down before the next (y/n)", _F),
+    Key("fleet-rtl-waves", "ctrl+e", "fleet('rtl_waves')", "RTL the target in waves, 10 s apart (asks y/n)", _F),
+    Key("fleet-abort-waves", "ctrl+b", "fleet('abort_waves')", "abort the waves: send no further wave", _F),
     Key("fleet-preflight-override", "ctrl+g", "override_preflight",
         "pre-flight override: go although a vehicle would not fail safe (type OVERRIDE)", _F),
     # tuning
@@ -109,7 +119,7 @@ KEYS: tuple[Key, ...] = (
 )
 
 _SHOWN = {"question_mark": "?", "left_square_bracket": "[", "right_square_bracket": "]", "left_curly_bracket": "{",
-          "right_curly_bracket": "}", "minus": "-", "equals_sign": "=", "underscore": "_", "plus": "+",
+          "right_curly_bracket": "}", "slash": "/", "minus": "-", "equals_sign": "=", "underscore": "_", "plus": "+",
           "greater_than_sign": ">", "full_stop": ".", "less_than_sign": "<", "comma": ",", "up": "↑", "down": "↓",
           "left": "←", "right": "→", "shift+left": "shift+←", "shift+right": "shift+→"}
 

@@ -117,7 +117,8 @@ class LoopPort(Protocol):
 SWITCH_INTERVAL_S = 0.001
 
 ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all", "leave_swarm",
-           "rejoin_swarm", "override_preflight")  # Gcs verbs; each but the last takes sysids=[...]
+           "rejoin_swarm", "override_preflight",  # Gcs verbs; each but the last takes sysids=[...]
+           "land_waves", "rtl_waves", "abort_waves", "set_param_all")  # waves take plan= and spacing=
 
 
 @dataclass

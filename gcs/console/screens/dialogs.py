@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -13,9 +14,10 @@ from textual.widgets import Input, Label
 from ..verbs import KILL_WORD, is_typed_kill
 
 
-class ValuePrompt(ModalScreen[float | None]):
-    """Ask for a number; ``check`` raises ValueError with a message to refuse it (the prompt
-    stays open and shows why). Escape cancels (None)."""
+class ValuePrompt(ModalScreen[Any]):
+    """Ask for a value (a number, a target, a group name); ``check`` returns it or raises
+    ValueError with a message to refuse it (the prompt stays open and shows why). Escape cancels
+    (None)."""
 
     DEFAULT_CSS = """
     ValuePrompt { align: center middle; }
@@ -24,7 +26,7 @@ class ValuePrompt(ModalScreen[float | None]):
     """
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
-    def __init__(self, title: str, current: str, check: Callable[[str], float]) -> None:
+    def __init__(self, title: str, current: str, check: Callable[[str], Any]) -> None:
         super().__init__()
         self.title_text = title
         self.current = current

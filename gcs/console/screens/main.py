@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from rich.text import Text
@@ -13,6 +13,7 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Footer, RichLog, Static
 
 from gcs.loop import LoopSnapshot
+from gcs.targets import Groups
 
 from ..commands import ActionCommands
 from ..keymap import bindings
@@ -55,6 +56,7 @@ class ConsoleSettings:
     ready_timeout_s: float = 180.0
     keymap: tuple[tuple[str, str], ...] = ()  # (binding id, keys) from the keymap file (keymap_file.py)
     keymap_file: str = ""  # where they came from (shown in the event log)
+    groups: Groups = field(default_factory=Groups)  # the scenario's [groups]; more defined live (y)
 
 
 def _time(snap: LoopSnapshot | None) -> str:
@@ -169,8 +171,11 @@ class ConsoleScreen(ActionKeys):
             status += (f" · tick {snap.tick} · t {snap.t_s:.1f} s · {snap.fleet.n} vehicles · "
                        f"compute {snap.tick_compute_s * 1e3:.1f} ms")
         status += f" · quit policy: {self.settings.on_quit} · ? help"
+        dup = [int(s) for s, d in zip(snap.fleet.sysid, snap.fleet.duplicate, strict=True) if d] if snap else []
+        if dup:  # an alarm until resolved: two senders claim these sysids (excluded from the swarm)
+            status = f"DUPLICATE sysid {', '.join(map(str, dup))} (excluded) · " + status
         set_text(self.query_one("#status", Static),
-                 Text(status, style="bold red" if self.port.status == PortStatus.FAILED else ""))
+                 Text(status, style="bold red" if self.port.status == PortStatus.FAILED or dup else ""))
         if snap is None or snap.tick == self.last_tick:
             return
         self.last_tick = snap.tick
@@ -178,6 +183,7 @@ class ConsoleScreen(ActionKeys):
 
     def show_snapshot(self, snap: LoopSnapshot) -> None:
         env = self.port.environment
+        self.show_waves(snap)
         self.query_one(FleetGrid).update_rows(fleet_rows(snap, env), self.vehicle_notes(snap))
         self.query_one(PreflightPanel).update_from(snap.preflight)
         summary = swarm_summary(snap)

@@ -32,7 +32,7 @@ SEVERITY_STYLE = {Severity.OK: "", Severity.WARN: "yellow", Severity.ERROR: "bol
                   Severity.FATAL: "bold white on red"}
 WIDTHS = (3, 9, 3, 4, 5, 5, 5, 4, 6, 4, 5)  # per COLUMNS entry: 64 columns in all
 LEFT = 4  # the first LEFT columns are left-aligned, the numbers right-aligned
-MARK = "▶ "  # in front of the selected row
+MARK = "▶ "  # in front of the selected row; the second place holds "*" for a marked vehicle
 NOTE_WIDTH = 26
 
 
@@ -75,6 +75,8 @@ class FleetGrid(Vertical):
         self.rows_shown: list[FleetRow] = []
         self.selected: int | None = None
         self.notes: Mapping[int, Text] = {}
+        self.marked: frozenset[int] = frozenset()  # vehicles marked (space) as the fleet actions' target
+        self.target_label = "all"  # what the fleet actions go to (shown under the grid)
 
     def compose(self) -> ComposeResult:
         head = Text(" " * len(MARK) + "".join(_cell(label, i) for i, (_, label) in enumerate(COLUMNS)) + "vehicle")
@@ -96,7 +98,9 @@ class FleetGrid(Vertical):
         body = Text(no_wrap=True, overflow="crop")
         for j, r in enumerate(rows):
             chosen = r.sysid == self.selected
-            body.append(MARK if chosen else " " * len(MARK), style="bold reverse" if chosen else None)
+            body.append(MARK[0] if chosen else " ", style="bold reverse" if chosen else None)
+            body.append("*" if r.sysid in self.marked else " ", style="bold magenta" if r.sysid in self.marked
+                        else "bold reverse" if chosen else None)
             for i, c in enumerate(r.cells):
                 style = SEVERITY_STYLE[c.severity] or ""
                 body.append(_cell(c.text, i), style=(style + " reverse").strip() if chosen else style or None)
@@ -110,11 +114,18 @@ class FleetGrid(Vertical):
         self.border_title = (f"fleet: {len(rows)} vehicles  ok {counts[Severity.OK]}  warn {counts[Severity.WARN]}  "
                              f"error {counts[Severity.ERROR]}  fatal {counts[Severity.FATAL]}"
                              + ("  (worst first)" if self.worst_first else ""))
+        target = f"target: {self.target_label}  "
         if self.selected is None:
-            self.border_subtitle = "j/k or click: select a vehicle"
+            self.border_subtitle = target + "j/k or click: select a vehicle"
         else:  # the selected vehicle's note, also when the grid is too narrow to show the note column
             note = self.notes.get(self.selected)
-            self.border_subtitle = f"selected: sysid {self.selected}" + (f"  {note.plain}" if note and note.plain else "")
+            self.border_subtitle = target + f"selected: sysid {self.selected}" + (
+                f"  {note.plain}" if note and note.plain else "")
+
+    def set_marks(self, marked: frozenset[int], target_label: str) -> None:
+        if marked != self.marked or target_label != self.target_label:
+            self.marked, self.target_label = marked, target_label
+            self._draw()
 
     def row_texts(self) -> list[list[str]]:
         """The cells as shown (tests and screenshots read this)."""

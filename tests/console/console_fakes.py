@@ -119,3 +119,16 @@ async def wait_for(pilot: Any, condition: Callable[[], bool], timeout_s: float =
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
         await pilot.pause(0.05)
+
+
+async def confirmed_actions(pilot: Any, app: Any, screen: Any, steps: tuple[tuple[str, str, float], ...]) -> None:
+    """Press each (key, verb, timeout) of ``steps``, answer its y/n with y, and wait for its
+    per-vehicle result, which must be all ok (end-to-end tests: arm, take off, start)."""
+    from gcs.console.screens import ConfirmAction
+
+    for key, verb, timeout in steps:
+        await pilot.press(key)
+        await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what=f"{verb}: y/n")
+        await pilot.press("y")
+        await wait_for(pilot, lambda v=verb: v in screen.last_result, timeout_s=timeout, what=verb)
+        assert screen.last_result[verb].ok, screen.last_result[verb].describe()

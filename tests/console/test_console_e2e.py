@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from console_fakes import wait_for
+from console_fakes import confirmed_actions, wait_for
 
 from gcs.console import cli, make_console
 from gcs.console.port import PortStatus
 from gcs.console.proc_port import ProcessPort
-from gcs.console.screens import ConfirmAction, ConsoleScreen
+from gcs.console.screens import ConsoleScreen
 from gcs.console.widgets import FleetGrid
 
 def _processes_with(text: str) -> list[int]:
@@ -55,13 +55,8 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port
             await port.wait_ready(90.0)
             grid = screen.query_one(FleetGrid)
             await wait_for(pilot, lambda: len(grid.rows_shown) == 3, timeout_s=20.0, what="3 rows")
-            for key, verb, timeout in (("ctrl+a", "arm_all", 20.0), ("ctrl+t", "takeoff_all", 60.0),
-                                       ("ctrl+s", "start_swarm", 30.0)):
-                await pilot.press(key)
-                await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what=f"{verb}: y/n")
-                await pilot.press("y")
-                await wait_for(pilot, lambda v=verb: v in screen.last_result, timeout_s=timeout, what=verb)
-                assert screen.last_result[verb].ok, screen.last_result[verb].describe()
+            await confirmed_actions(pilot, app, screen, (("ctrl+a", "arm_all", 20.0), ("ctrl+t", "takeoff_all", 60.0),
+                                                         ("ctrl+s", "start_swarm", 30.0)))
             def members() -> bool:
                 snap = port.latest()
                 return snap.members.size == 3 and bool(snap.members.all())

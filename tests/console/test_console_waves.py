@@ -14,7 +14,7 @@ import socket
 from pathlib import Path
 
 import pytest
-from console_fakes import wait_for
+from console_fakes import confirmed_actions, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.console import cli, make_console
@@ -77,13 +77,8 @@ async def test_canyon_two_groups_land_in_two_waves_and_a_duplicate_is_flagged(tm
             await port.wait_ready(120.0)
             grid = screen.query_one(FleetGrid)
             await wait_for(pilot, lambda: len(grid.rows_shown) == 16, timeout_s=30.0, what="16 rows")
-            for key, verb, timeout in (("ctrl+a", "arm_all", 30.0), ("ctrl+t", "takeoff_all", 90.0),
-                                       ("ctrl+s", "start_swarm", 40.0)):
-                await pilot.press(key)
-                await wait_for(pilot, lambda: isinstance(app.screen, ConfirmAction), what=f"{verb}: y/n")
-                await pilot.press("y")
-                await wait_for(pilot, lambda v=verb: v in screen.last_result, timeout_s=timeout, what=verb)
-                assert screen.last_result[verb].ok, screen.last_result[verb].describe()
+            await confirmed_actions(pilot, app, screen, (("ctrl+a", "arm_all", 30.0), ("ctrl+t", "takeoff_all", 90.0),
+                                                         ("ctrl+s", "start_swarm", 40.0)))
             assert {r.proof for r in screen.last_result["arm_all"].rows} == {"armed"}
             await wait_for(pilot, lambda: int(port.latest().members.sum()) == 16, timeout_s=30.0, what="16 members")
 

@@ -19,7 +19,8 @@ from px4_contract import PARAMS_BY_NAME, DllAction, FlightMode, GeofenceAction, 
 import vehicles.geofence as geofence
 from vehicles.backend import MotorState
 from vehicles.mav_enums import LandedState, MavResult
-from vehicles.mission_exec import Leg, LegKind, MissionRun, Orbit, orbit_setpoint
+import vehicles.navigator as navigator
+from vehicles.mission_exec import Leg, MissionRun, Orbit
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,8 @@ class Params:
 
 
 class Commander:
+    TAKEOFF_REACHED_M = TAKEOFF_REACHED_M
+
     def __init__(self, slot: int, sysid: int, params: Params) -> None:
         self.slot = slot
         self.sysid = sysid
@@ -96,6 +99,11 @@ class Commander:
         self.mission_run: MissionRun | None = None
         self.mission_reached: list[int] = []           # items reached, for MISSION_ITEM_REACHED
         self.orbit: Orbit | None = None
+        self.orbit_radial_i = 0.0                      # Orbit: integrated radial error (navigator)
+        self.orbit_speed_i = 0.0                       # Orbit: integrated speed error along the circle
+        self.rally_ned: list[np.ndarray] = []          # the RALLY plan's points, local NED (set by the surface)
+        self.rtl_dest_ned = np.zeros(3)                # where RTL goes: home or the nearest rally point
+        self.cruise_speed_m_s = 0.0                    # the waypoint cruise profile's current speed
         self.events: list[str] = []      # failsafe log, for tests and STATUSTEXT later
 
     # ---- inputs -------------------------------------------------------------------------
@@ -133,7 +141,7 @@ class Commander:
         self._landed_since = t
         self.home_ned = np.array(pos, dtype=float)
         self.home_set = True
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         return MavResult.ACCEPTED
 
     def disarm(self, force: bool) -> MavResult:
@@ -168,7 +176,7 @@ class Commander:
             self.orbit = None            # switched to without DO_ORBIT: sit idle (hold), as PX4
         elif mode not in (FlightMode.AUTO_LOITER, FlightMode.POSCTL):
             return MavResult.UNSUPPORTED
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         self.mode = mode
         return MavResult.ACCEPTED
 
@@ -180,7 +188,7 @@ class Commander:
         else:
             height = float(self.params["MIS_TAKEOFF_ALT"])
         self.takeoff_z = self.home_ned[2] - height
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         self.mode = FlightMode.AUTO_TAKEOFF
         return MavResult.ACCEPTED
 
@@ -189,7 +197,14 @@ class Commander:
         if self.terminated or not self.armed or self.landed:
             return MavResult.DENIED
         hold = np.where(np.isnan(target_ned), pos, target_ned)
-        self._enter_hold(hold, yaw if math.isnan(yaw_rad) else yaw_rad)
+        if self.fence_breached(hold):
+            # PX4: commander ACKs it and switches to Hold; navigator keeps the current position and
+            # says "Reposition is outside geofence" (navigator_main.cpp)
+            self.enter_hold(pos, yaw)
+            self.mode = FlightMode.AUTO_LOITER
+            self.events.append("Reposition is outside geofence")
+            return MavResult.ACCEPTED
+        self.enter_hold(hold, yaw if math.isnan(yaw_rad) else yaw_rad)
         self.mode = FlightMode.AUTO_LOITER
         return MavResult.ACCEPTED
 
@@ -201,7 +216,7 @@ class Commander:
         if first_index is None:
             first_index = self.mission_run.index if self.mission_run and not self.mission_run.finished else 0
         self.mission_run = MissionRun(self.mission_legs, first_index)
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         self.mode = FlightMode.AUTO_MISSION
         return MavResult.ACCEPTED
 
@@ -210,22 +225,24 @@ class Commander:
         if self.terminated or not self.armed or self.landed:
             return MavResult.DENIED
         self.orbit = orbit
-        self._enter_hold(pos, yaw)
+        self.orbit_radial_i = self.orbit_speed_i = 0.0
+        self.enter_hold(pos, yaw)
         self.mode = FlightMode.POSCTL_ORBIT
         return MavResult.ACCEPTED
 
     def land(self, pos, yaw: float) -> MavResult:
         if self.terminated:
             return MavResult.DENIED
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         self.mode = FlightMode.AUTO_LAND
         return MavResult.ACCEPTED
 
     def rtl(self, pos, yaw: float) -> MavResult:
         if self.terminated or not self.home_set:
             return MavResult.DENIED
-        self._enter_hold(pos, yaw)
+        self.enter_hold(pos, yaw)
         self.rtl_phase = 0
+        self.rtl_dest_ned = navigator.rtl_destination(self.home_ned, self.rally_ned, pos)
         self.mode = FlightMode.AUTO_RTL
         return MavResult.ACCEPTED
 
@@ -236,7 +253,7 @@ class Commander:
         self.events.append("flight termination")
         return MavResult.ACCEPTED
 
-    def _enter_hold(self, pos, yaw: float) -> None:
+    def enter_hold(self, pos, yaw: float) -> None:
         self.hold_ned = np.array(pos, dtype=float)
         self.hold_yaw = float(yaw)
 
@@ -245,7 +262,7 @@ class Commander:
         self.events.append(f"{why}: {action}")
         log.warning("vehicle %d: failsafe: %s: %s", self.sysid, why, action)
         if action == "hold":
-            self._enter_hold(pos, yaw)
+            self.enter_hold(pos, yaw)
             self.mode = FlightMode.AUTO_LOITER
         elif action == "land":
             self.land(pos, yaw)
@@ -281,10 +298,23 @@ class Commander:
 
     # ---- the periodic update ------------------------------------------------------------
     def update(self, t: float, pos, vel, yaw: float, agl: float, home_alt_amsl: float) -> tuple:
-        """Returns (motor, pos_sp(3), vel_ff(3), yaw_sp, yawrate_sp, z_up_limit)."""
-        p = self.params
-        nan3 = NAN3
-        # land detector
+        """Returns (motor, pos_sp(3), vel_ff(3), yaw_sp, yawrate_sp, z_up_limit): the land detector,
+        then the failsafes, then what the mode flies (``vehicles.navigator``)."""
+        self._detect_landing(t, vel, agl)
+        if self.armed and not self.terminated:
+            self._failsafes(t, pos, yaw)
+        if not self.armed or self.terminated:
+            self.landed_state = LandedState.ON_GROUND if self.landed else LandedState.IN_AIR
+            return MotorState.OFF, NAN3, NAN3, yaw, math.nan, math.inf
+        sp = navigator.setpoint(self, t, pos, vel, yaw)
+        if self.landed and not sp.wants_up:
+            self.landed_state = LandedState.ON_GROUND
+            return MotorState.IDLE, sp.pos_sp, sp.vel_ff, sp.yaw_sp, sp.yawrate_sp, sp.z_up
+        self.landed_state = self._landed_state_in_air(sp)
+        return MotorState.FLY, sp.pos_sp, sp.vel_ff, sp.yaw_sp, sp.yawrate_sp, sp.z_up
+
+    def _detect_landing(self, t: float, vel, agl: float) -> None:
+        """PX4's land detector, reduced: near the ground, slow, for LANDED_HOLD_S."""
         near_ground = agl < LANDED_AGL_M and abs(vel[2]) < LANDED_SPEED_M_S and math.hypot(vel[0], vel[1]) < 1.0
         if near_ground:
             if self._near_ground_since is None:
@@ -298,124 +328,41 @@ class Commander:
         if agl > TOOK_OFF_AGL_M and self.armed:
             self.took_off = True
 
-        if self.armed and not self.terminated:
-            # offboard loss
-            if self.mode == FlightMode.OFFBOARD and (
-                    not self._sp_times or t - self._sp_times[-1] > float(p["COM_OF_LOSS_T"])):
-                action = {OffboardLossAction.RETURN: "rtl", OffboardLossAction.LAND: "land",
-                          OffboardLossAction.TERMINATE: "terminate", OffboardLossAction.DISARM: "disarm",
-                          }.get(int(p["COM_OBL_RC_ACT"]), "hold")
-                self._failsafe(action, "offboard loss", pos, yaw)
-            # data-link loss
-            if (self.gcs_last_hb is not None and not self.dll_active and not self.landed
-                    and t - self.gcs_last_hb > float(p["COM_DL_LOSS_T"])):
-                self.dll_active = True
-                action = {DllAction.HOLD: "hold", DllAction.RETURN: "rtl", DllAction.LAND: "land",
-                          DllAction.TERMINATE: "terminate", DllAction.DISARM: "disarm"}.get(int(p["NAV_DLL_ACT"]))
-                if action:
-                    self._failsafe(action, "data link loss", pos, yaw)
-            # geofence: the uploaded fence and GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home
-            if t >= self._fence_next_t:
-                self._fence_next_t = t + FENCE_CHECK_PERIOD_S
-                self._check_geofence(pos, yaw)
-            # auto-disarm
-            if self.armed and self.landed and self._landed_since is not None:
-                if self.took_off:
-                    limit = float(p["COM_DISARM_LAND"])
-                    since = self._landed_since
-                else:
-                    limit = float(p["COM_DISARM_PRFLT"])
-                    since = max(self._landed_since, self.arm_t)
-                if limit > 0 and t - since > limit and self.mode != FlightMode.AUTO_TAKEOFF:
-                    self._disarm("auto-disarm after landing" if self.took_off else "auto-disarm, no take-off")
-
-        if not self.armed or self.terminated:
-            self.landed_state = LandedState.ON_GROUND if self.landed else LandedState.IN_AIR
-            return MotorState.OFF, nan3, nan3, yaw, math.nan, math.inf
-
-        pos_sp, vel_ff, yaw_sp, yawrate_sp, z_up = nan3, nan3, self.hold_yaw, math.nan, math.inf
-        wants_up = False
-        mode = self.mode
-        if mode == FlightMode.AUTO_TAKEOFF:
-            pos_sp = np.array([self.hold_ned[0], self.hold_ned[1], self.takeoff_z])
-            z_up = float(p["MPC_TKO_SPEED"])
-            wants_up = True
-            if abs(pos[2] - self.takeoff_z) < TAKEOFF_REACHED_M:
-                self._enter_hold(pos_sp, yaw_sp)
-                self.mode = FlightMode.AUTO_LOITER
-        elif mode in (FlightMode.AUTO_LOITER, FlightMode.POSCTL):
-            pos_sp = self.hold_ned
-        elif mode == FlightMode.AUTO_LAND:
-            pos_sp = np.array([self.hold_ned[0], self.hold_ned[1], math.nan])
-            vel_ff = np.array([0.0, 0.0, float(p["MPC_LAND_SPEED"])])
-        elif mode == FlightMode.AUTO_RTL:
-            return_z = min(self.home_ned[2] - float(p["RTL_RETURN_ALT"]), self.hold_ned[2])
-            if self.rtl_phase == 0:   # climb
-                pos_sp = np.array([self.hold_ned[0], self.hold_ned[1], return_z])
-                wants_up = True
-                if abs(pos[2] - return_z) < 0.5:
-                    self.rtl_phase = 1
-            if self.rtl_phase == 1:   # return
-                pos_sp = np.array([self.home_ned[0], self.home_ned[1], return_z])
-                if math.hypot(pos[0] - self.home_ned[0], pos[1] - self.home_ned[1]) < 1.0:
-                    self.rtl_phase = 2
-            if self.rtl_phase == 2:   # land at home
-                pos_sp = np.array([self.home_ned[0], self.home_ned[1], math.nan])
-                vel_ff = np.array([0.0, 0.0, float(p["MPC_LAND_SPEED"])])
-        elif mode == FlightMode.AUTO_MISSION and self.mission_run is not None:
-            pos_sp, vel_ff, wants_up = self._mission_step(t, pos, yaw)
-        elif mode == FlightMode.POSCTL_ORBIT:
-            if self.orbit is None:
-                pos_sp = self.hold_ned
+    def _failsafes(self, t: float, pos, yaw: float) -> None:
+        """Offboard loss (COM_OBL_RC_ACT), data-link loss (NAV_DLL_ACT), the geofence (GF_ACTION)
+        and the auto-disarms (COM_DISARM_LAND / COM_DISARM_PRFLT)."""
+        p = self.params
+        if self.mode == FlightMode.OFFBOARD and (
+                not self._sp_times or t - self._sp_times[-1] > float(p["COM_OF_LOSS_T"])):
+            action = {OffboardLossAction.RETURN: "rtl", OffboardLossAction.LAND: "land",
+                      OffboardLossAction.TERMINATE: "terminate", OffboardLossAction.DISARM: "disarm",
+                      }.get(int(p["COM_OBL_RC_ACT"]), "hold")
+            self._failsafe(action, "offboard loss", pos, yaw)
+        if (self.gcs_last_hb is not None and not self.dll_active and not self.landed
+                and t - self.gcs_last_hb > float(p["COM_DL_LOSS_T"])):
+            self.dll_active = True
+            action = {DllAction.HOLD: "hold", DllAction.RETURN: "rtl", DllAction.LAND: "land",
+                      DllAction.TERMINATE: "terminate", DllAction.DISARM: "disarm"}.get(int(p["NAV_DLL_ACT"]))
+            if action:
+                self._failsafe(action, "data link loss", pos, yaw)
+        if t >= self._fence_next_t:  # the uploaded fence and GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home
+            self._fence_next_t = t + FENCE_CHECK_PERIOD_S
+            self._check_geofence(pos, yaw)
+        if self.armed and self.landed and self._landed_since is not None:
+            if self.took_off:
+                limit, since = float(p["COM_DISARM_LAND"]), self._landed_since
             else:
-                pos_sp, vel_ff, yaw_sp = orbit_setpoint(self.orbit, pos, yaw)
-                self.hold_yaw = yaw_sp
-        elif mode == FlightMode.OFFBOARD and self.setpoint is not None:
-            sp = self.setpoint
-            pos_sp = sp.pos_ned
-            vel_ff = sp.vel_ned
-            if math.isfinite(sp.yaw_rad):
-                yaw_sp = sp.yaw_rad
-                self.hold_yaw = yaw_sp
-            elif math.isfinite(sp.yawrate_rad_s):
-                yawrate_sp = sp.yawrate_rad_s
-            wants_up = (math.isfinite(pos_sp[2]) and pos_sp[2] < pos[2] - 0.2) or (
-                math.isfinite(vel_ff[2]) and vel_ff[2] < -0.1)
-        if self.landed and not wants_up:
-            self.landed_state = LandedState.ON_GROUND
-            return MotorState.IDLE, pos_sp, vel_ff, yaw_sp, yawrate_sp, z_up
-        if self.landed:
-            self.landed_state = LandedState.TAKEOFF
-        elif mode == FlightMode.AUTO_LAND or (mode == FlightMode.AUTO_RTL and self.rtl_phase == 2) or (
-                mode == FlightMode.AUTO_MISSION and math.isnan(pos_sp[2])):
-            self.landed_state = LandedState.LANDING
-        elif mode == FlightMode.AUTO_TAKEOFF:
-            self.landed_state = LandedState.TAKEOFF
-        else:
-            self.landed_state = LandedState.IN_AIR
-        return MotorState.FLY, pos_sp, vel_ff, yaw_sp, yawrate_sp, z_up
+                limit, since = float(p["COM_DISARM_PRFLT"]), max(self._landed_since, self.arm_t)
+            if limit > 0 and t - since > limit and self.mode != FlightMode.AUTO_TAKEOFF:
+                self._disarm("auto-disarm after landing" if self.took_off else "auto-disarm, no take-off")
 
-    def _mission_step(self, t: float, pos, yaw: float) -> tuple:
-        """One step of AUTO.MISSION: (pos_sp, vel_ff, wants_up); RTL items hand over to RTL and
-        the end of the mission to hold, as PX4's navigator does."""
-        run = self.mission_run
-        guidance, reached = run.step(t, pos, self.landed)
-        self.mission_reached.extend(reached)
-        if guidance.rtl:
-            if self.rtl(pos, yaw) != MavResult.ACCEPTED:
-                self.land(pos, yaw)
-            return self.hold_ned, NAN3, False
-        if guidance.kind is None:
-            self._enter_hold(pos if self.landed else guidance.pos_sp_ned, yaw)
-            self.mode = FlightMode.AUTO_LOITER
-            self.events.append("mission finished")
-            return self.hold_ned, NAN3, False
-        pos_sp = guidance.pos_sp_ned
-        vel_ff = NAN3
-        if guidance.descend:
-            pos_sp = np.array([pos_sp[0], pos_sp[1], math.nan])
-            vel_ff = np.array([0.0, 0.0, float(self.params["MPC_LAND_SPEED"])])
-        wants_up = bool(math.isfinite(pos_sp[2]) and pos_sp[2] < pos[2] - 0.2)
-        if guidance.kind == LegKind.TAKEOFF:
-            self.hold_ned = np.array(pos_sp, dtype=float)
-        return pos_sp, vel_ff, wants_up
+    def _landed_state_in_air(self, sp: navigator.ModeSetpoint) -> LandedState:
+        mode = self.mode
+        if self.landed:
+            return LandedState.TAKEOFF
+        if mode == FlightMode.AUTO_LAND or (mode == FlightMode.AUTO_RTL and self.rtl_phase == 2) or (
+                mode == FlightMode.AUTO_MISSION and math.isnan(sp.pos_sp[2])):
+            return LandedState.LANDING
+        if mode == FlightMode.AUTO_TAKEOFF:
+            return LandedState.TAKEOFF
+        return LandedState.IN_AIR

@@ -25,7 +25,7 @@ import numpy as np
 from px4_contract.mavlink_enums import MavCmd, MavFrame, MavMissionResult
 from vehicles.mission_protocol import MissionItem
 
-DEFAULT_ACCEPTANCE_M = 2.0  # PX4's NAV_ACC_RAD is 10 m; a multicopter mission is flown tighter here
+DEFAULT_ACCEPTANCE_M = 10.0  # PX4's NAV_ACC_RAD default: an item with param2 = 0 is accepted within it
 ALT_ACCEPTANCE_M = 0.8  # PX4's NAV_MC_ALT_RAD
 TAKEOFF_REACHED_M = 0.3
 ORBIT_RADIUS_MIN_M = 1.0
@@ -90,7 +90,10 @@ class Leg:
 ToNed = Callable[[float, float, float], np.ndarray]
 
 
-def legs_from_items(items: Sequence[MissionItem], to_ned: ToNed, home_alt_amsl_m: float) -> list[Leg]:
+def legs_from_items(items: Sequence[MissionItem], to_ned: ToNed, home_alt_amsl_m: float,
+                    default_acceptance_m: float = DEFAULT_ACCEPTANCE_M) -> list[Leg]:
+    """The plan as legs; a waypoint's acceptance radius is its param2, or when that is 0 the
+    vehicle's NAV_ACC_RAD (``default_acceptance_m``), as PX4 reads it."""
     legs = []
     for item in items:
         if item.command == MavCmd.NAV_RETURN_TO_LAUNCH:
@@ -102,7 +105,7 @@ def legs_from_items(items: Sequence[MissionItem], to_ned: ToNed, home_alt_amsl_m
         alt = item.z + home_alt_amsl_m if item.frame in GLOBAL_RELATIVE_FRAMES else item.z
         target = np.asarray(to_ned(lat, lon, alt), dtype=float)
         if item.command == MavCmd.NAV_WAYPOINT:
-            accept = item.param2 if item.param2 > 0 else DEFAULT_ACCEPTANCE_M
+            accept = item.param2 if item.param2 > 0 else default_acceptance_m
             legs.append(Leg(item.seq, LegKind.WAYPOINT, target, float(item.param1), float(accept)))
         elif item.command == MavCmd.NAV_LOITER_UNLIM:
             legs.append(Leg(item.seq, LegKind.LOITER, target))
@@ -224,13 +227,15 @@ def make_orbit(center_ne: tuple[float, float], down_m: float, radius_m: float, s
     return Orbit((float(center_ne[0]), float(center_ne[1])), float(down_m), r, v, behaviour, float(initial_yaw_rad))
 
 
-def orbit_setpoint(orbit: Orbit, pos_ned: np.ndarray, yaw_rad: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """(pos_sp (3,), vel_ff (3,), yaw_sp): the nearest point of the circle, the tangential
-    velocity there, and the heading the yaw behaviour asks for."""
+def orbit_setpoint(orbit: Orbit, pos_ned: np.ndarray, yaw_rad: float, *, radius_m: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(pos_sp (3,), vel_ff (3,), yaw_sp): the nearest point of the circle (of ``radius_m`` when
+    given, the guidance's corrected radius, else the orbit's), the tangential velocity there, and
+    the heading the yaw behaviour asks for."""
     cn, ce = orbit.center_ne
     dn, de = pos_ned[0] - cn, pos_ned[1] - ce
     theta = math.atan2(de, dn) if math.hypot(dn, de) > 1e-6 else 0.0
-    r = abs(orbit.radius_m)
+    r = abs(orbit.radius_m) if radius_m is None else radius_m
     direction = 1.0 if orbit.radius_m > 0 else -1.0
     pos_sp = np.array([cn + r * math.cos(theta), ce + r * math.sin(theta), orbit.down_m])
     tangent = direction * np.array([-math.sin(theta), math.cos(theta)])

@@ -15,8 +15,10 @@ from typing import TYPE_CHECKING, Any, Protocol
 from pymavlink.dialects.v20 import common as mavlink
 
 from px4_contract.mavlink_enums import MavCmd, MavMissionResult, MavMissionType, MavResult
+import numpy as np
+
 import vehicles.geofence as geofence
-from vehicles.mission_exec import GLOBAL_FRAMES, check_global, check_mission_item, legs_from_items, make_orbit
+from vehicles.mission_exec import GLOBAL_FRAMES, GLOBAL_RELATIVE_FRAMES, check_global, check_mission_item, legs_from_items, make_orbit
 from vehicles.mission_exec import ORBIT_DEFAULT_SPEED_M_S, ORBIT_RADIUS_MIN_M, MissionRun
 from vehicles.mission_protocol import (MissionItem, MissionServer, OutAck, OutCount, OutItem, OutRequest, OutText,
                                        PlanChanged)
@@ -194,9 +196,15 @@ class MissionService:
             c.fence = None if fence.empty else fence
             c.geofence_active = False
             c.events.append(f"geofence: {len(fence.polygons)} polygons, {len(fence.circles)} circles")
+        elif mtype == MavMissionType.RALLY:  # RTL flies to the nearest of home and these (RTL_TYPE=0)
+            c.rally_ned = [np.asarray(v.world.geodetic_to_ned(v.slot, it.x * 1e-7, it.y * 1e-7,
+                                                              it.z + (v.home_alt_amsl() if it.frame in
+                                                                      GLOBAL_RELATIVE_FRAMES else 0.0)), dtype=float)
+                           for it in plan]
+            c.events.append(f"rally: {len(plan)} points")
         elif mtype == MavMissionType.MISSION:
             legs = legs_from_items(plan, lambda lat, lon, alt: v.world.geodetic_to_ned(v.slot, lat, lon, alt),
-                                   v.home_alt_amsl())
+                                   v.home_alt_amsl(), float(c.params["NAV_ACC_RAD"]))
             c.mission_legs = legs or None
             if c.mode == c.mode.AUTO_MISSION:
                 if legs:

@@ -197,8 +197,9 @@ def test_a_mission_rtl_item_hands_over_to_return_mode(port_offset) -> None:
     async def body():
         fleet, client = await start(port_offset)
         try:
-            mission = [item(fleet, 0, MavCmd.NAV_WAYPOINT, 6.0, 0.0, 4.0), item(fleet, 1, MavCmd.NAV_RETURN_TO_LAUNCH,
-                                                                                frame=MavFrame.MISSION)]
+            # param2: a 1 m acceptance radius (0 would be NAV_ACC_RAD, 10 m: accepted where it stands)
+            mission = [item(fleet, 0, MavCmd.NAV_WAYPOINT, 6.0, 0.0, 4.0, p2=1.0),
+                       item(fleet, 1, MavCmd.NAV_RETURN_TO_LAUNCH, frame=MavFrame.MISSION)]
             assert await upload(client, mission) == MavMissionResult.ACCEPTED
             await arm_and_takeoff(fleet, client)
             mode = FlightMode.AUTO_MISSION

@@ -1,0 +1,146 @@
+"""PX4's documented behaviour where ours used to differ (issue 20), on simulated time without a
+network (``Fleet.step``/``advance``), for both models where the physics matters:
+
+- RTL flies to the nearest of home and the rally points (docs.px4.io "Return Mode (Multicopter)",
+  RTL_TYPE=0: "the nearest of any rally points and the home position");
+- a mission waypoint is flown at MPC_XY_CRUISE, accelerating at no more than MPC_ACC_HOR, and an
+  item with acceptance radius 0 is accepted within NAV_ACC_RAD (PX4 mission_block.cpp: the
+  item's radius when > 0, else the default);
+- Orbit holds its radius within 0.1 m at 2 m/s (docs.px4.io "Orbit (Multicopter)");
+- DO_REPOSITION outside an inclusion fence: ACCEPTED by commander, the vehicle holds where it is
+  and says "Reposition is outside geofence" (PX4 navigator_main.cpp).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import vehicles.geofence as geofence
+from px4_contract import FlightMode
+from px4_contract.mavlink_enums import MavCmd
+from vehicles import Fleet, FleetConfig
+from vehicles.mav_enums import MavResult
+from vehicles.mission_exec import Leg, LegKind, OrbitYaw, make_orbit
+from vehicles.navigator import cruise_velocity, rtl_destination
+
+
+def airborne(model: str = "point", alt_m: float = 5.0, **params) -> Fleet:
+    fleet = Fleet(FleetConfig(count=1, model=model, param_overrides={"MIS_TAKEOFF_ALT": alt_m, **params}))
+    v = fleet.vehicles[0]
+    c = v.commander
+    assert c.arm(fleet.sim_t, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    assert c.takeoff(math.nan, v.pos().copy(), v.yaw(), fleet.sim_t) == MavResult.ACCEPTED
+    fleet.advance(alt_m / 1.5 + 4.0, telemetry=False)
+    assert c.mode == FlightMode.AUTO_LOITER and not c.landed
+    return fleet
+
+
+def run_until(fleet: Fleet, done, limit_s: float) -> None:
+    t0 = fleet.sim_t
+    while not done() and fleet.sim_t - t0 < limit_s:
+        fleet.step()
+    assert done(), f"not done within {limit_s} s of simulated time"
+
+
+def test_rtl_destination_is_the_nearest_of_home_and_rally_points() -> None:
+    home = np.zeros(3)
+    rally = [np.array([30.0, 0.0, 0.0]), np.array([0.0, -12.0, 0.0])]
+    assert rtl_destination(home, rally, [25.0, 1.0, -5.0]) is rally[0]
+    assert rtl_destination(home, rally, [2.0, -3.0, -5.0]) is home
+    assert rtl_destination(home, [], [25.0, 1.0, -5.0]) is home
+
+
+def test_rtl_lands_at_a_rally_point_closer_than_home() -> None:
+    fleet = airborne(RTL_RETURN_ALT=6.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    c.rally_ned = [np.array([14.0, 6.0, 0.0])]
+    c.enter_hold(np.array([10.0, 6.0, -6.0]), v.yaw())  # fly to 10 m N, 6 m E: the rally point is 4 m away
+    fleet.advance(10.0, telemetry=False)
+    assert c.rtl(v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    run_until(fleet, lambda: not c.armed, 60.0)
+    np.testing.assert_allclose(v.pos()[:2], [14.0, 6.0], atol=1.0)
+    # and with the rally point farther than home, it lands at home
+    fleet = airborne(RTL_RETURN_ALT=6.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    c.rally_ned = [np.array([40.0, 0.0, 0.0])]
+    c.enter_hold(np.array([6.0, 0.0, -6.0]), v.yaw())
+    fleet.advance(8.0, telemetry=False)
+    c.rtl(v.pos().copy(), v.yaw())
+    run_until(fleet, lambda: not c.armed, 60.0)
+    np.testing.assert_allclose(v.pos()[:2], [0.0, 0.0], atol=1.0)
+
+
+def test_cruise_profile_respects_speed_and_acceleration() -> None:
+    speed, pos, target = 0.0, np.zeros(2), np.array([100.0, 0.0])
+    speeds = []
+    for _ in range(500):
+        vel, speed = cruise_velocity(pos, target, speed, 5.0, 3.0, 0.02)
+        speeds.append(speed)
+        pos = pos + vel * 0.02
+    assert max(speeds) == pytest.approx(5.0)
+    assert max(np.diff([0.0] + speeds)) <= 3.0 * 0.02 + 1e-12  # MPC_ACC_HOR per step
+    _, near = cruise_velocity(np.array([99.5, 0.0]), target, 5.0, 5.0, 3.0, 0.02)
+    assert near == pytest.approx(math.sqrt(2 * 3.0 * 0.5))  # braking to stop at the waypoint
+
+
+@pytest.mark.parametrize("model", ["point", "f450"])
+def test_a_waypoint_is_flown_at_mpc_xy_cruise(model: str) -> None:
+    fleet = airborne(model, MPC_XY_CRUISE=4.0, MPC_ACC_HOR=2.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    target = np.array([60.0, 0.0, v.pos()[2]])
+    c.mission_legs = [Leg(0, LegKind.WAYPOINT, target, acceptance_m=1.0)]
+    assert c.start_mission(0, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    speeds, t0 = [], fleet.sim_t
+    while c.mode == FlightMode.AUTO_MISSION and fleet.sim_t - t0 < 60.0:
+        fleet.step()
+        speeds.append(math.hypot(*fleet.backend.state.vel_ned[0, :2]))
+    assert c.mode == FlightMode.AUTO_LOITER and c.events[-1] == "mission finished"
+    assert 3.7 < max(speeds) < 4.4  # MPC_XY_CRUISE, not MPC_XY_VEL_MAX (12 m/s)
+    first_s = next(k for k, s in enumerate(speeds) if s > 3.0) * fleet.dt
+    assert first_s > 1.2  # 3 m/s at 2 m/s^2 takes 1.5 s
+    np.testing.assert_allclose(v.pos()[:2], target[:2], atol=1.0)
+
+
+def test_nav_acc_rad_is_the_acceptance_radius_of_an_item_without_one() -> None:
+    from vehicles.mission_exec import legs_from_items
+    from vehicles.mission_protocol import MissionItem
+    items = [MissionItem(0, 6, MavCmd.NAV_WAYPOINT, 0, 0.0, 0, 0, 10, 10, 5.0, 0, 0, 1),
+             MissionItem(1, 6, MavCmd.NAV_WAYPOINT, 0, 3.0, 0, 0, 10, 10, 5.0, 0, 0, 1)]
+    legs = legs_from_items(items, lambda lat, lon, alt: np.zeros(3), 488.0, default_acceptance_m=10.0)
+    assert [leg.acceptance_m for leg in legs] == [10.0, 3.0]
+
+
+@pytest.mark.parametrize("model", ["point", "f450"])
+def test_orbit_holds_its_radius_within_a_decimetre_at_2_m_s(model: str) -> None:
+    fleet = airborne(model, alt_m=8.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    p = v.pos().copy()
+    orbit = make_orbit((p[0] + 5.0, p[1]), p[2], 5.0, 2.0, OrbitYaw.FRONT_TO_CENTER, v.yaw())
+    assert c.start_orbit(orbit, p, v.yaw()) == MavResult.ACCEPTED
+    fleet.advance(40.0, telemetry=False)  # fly onto the circle and settle (about 2.5 laps)
+    radii = []
+    for _ in range(int(16.0 / fleet.dt)):  # one lap
+        fleet.step()
+        q = v.pos()
+        radii.append(math.hypot(q[0] - orbit.center_ne[0], q[1] - orbit.center_ne[1]))
+    assert max(abs(r - 5.0) for r in radii) <= 0.1, (min(radii), max(radii))
+    assert 1.8 < math.hypot(*fleet.backend.state.vel_ned[0, :2]) < 2.2
+
+
+def test_reposition_outside_an_inclusion_fence_is_refused_as_px4_does() -> None:
+    fleet = airborne()
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    square = [geofence.FenceVertex(MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4, lat, lon)
+              for lat, lon in ((-20, -20), (-20, 20), (20, 20), (20, -20))]
+    c.fence = geofence.build_fence(square, lambda lat, lon: (lat, lon))  # degrees as metres: a 40 m square
+    here = v.pos().copy()
+    assert c.reposition(np.array([50.0, 0.0, here[2]]), math.nan, here, v.yaw()) == MavResult.ACCEPTED
+    assert c.mode == FlightMode.AUTO_LOITER and c.events[-1] == "Reposition is outside geofence"
+    fleet.advance(6.0, telemetry=False)
+    np.testing.assert_allclose(v.pos(), here, atol=0.3)  # held where it was
+    assert c.reposition(np.array([10.0, 0.0, here[2]]), math.nan, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    fleet.advance(12.0, telemetry=False)
+    np.testing.assert_allclose(v.pos()[:2], [10.0, 0.0], atol=0.5)  # inside: flown

@@ -18,7 +18,7 @@ guidance of each mode, including the parts where PX4's behaviour needs more than
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -26,8 +26,9 @@ from px4_contract import FlightMode
 from vehicles.mav_enums import MavResult
 from vehicles.mission_exec import LegKind, orbit_setpoint
 
-if TYPE_CHECKING:
-    from vehicles.commander import Commander
+# a vehicles.commander.Commander: not imported, since the commander imports this module (the
+# vehicles package has no import circles, tests/unit/test_import_rules.py)
+Commander = Any
 
 NAN3 = np.full(3, math.nan)
 NAN3.flags.writeable = False

@@ -14,10 +14,11 @@ import socket
 from pathlib import Path
 
 import pytest
+from apps import console as cli
 from console_fakes import confirmed_actions, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.console import cli, make_console
+from gcs.console import make_console
 from gcs.console.port import GcsPort
 from gcs.console.screens import ConfirmAction, ConsoleScreen
 from gcs.console.widgets import FleetGrid

@@ -29,7 +29,7 @@ RTL_WAVE_SPACING_S = 10.0  # RTL waves go this long apart (link clock)
 
 if TYPE_CHECKING:
     from ..oplog import OperatorLog
-    from ..port import LoopPort
+    from ..port_api import LoopPort
 
 
 @dataclass(frozen=True, slots=True)

@@ -185,10 +185,16 @@ def test_mavsdk_geofence_upload_download_and_the_vehicle_enforces_it(port_offset
                 await action.arm()
                 await action.takeoff()
                 await first(telemetry.subscribe_position(), lambda p: p.relative_altitude_m > 2.0, 20.0)
-                lat, lon = _deg(fleet, 25.0, 0.0)                     # a goto beyond the north edge
+                lat, lon = _deg(fleet, 25.0, 0.0)  # a goto beyond the north edge: PX4 holds where it is
                 await action.goto_location(lat, lon, 488.0 + 3.0, 0.0)
+                await first(telemetry.subscribe_position(),
+                            lambda p: "Reposition is outside geofence" in v.commander.events, 10.0)
+                assert v.pos()[0] < 2.0 and v.commander.mode.name == "AUTO_LOITER", v.pos()
+                offboard = OffboardAsync(system)  # flown across the edge instead: GF_ACTION = return
+                await offboard.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0))
+                await offboard.start()
                 await first(telemetry.subscribe_flight_mode(), lambda m: m.name == "RETURN_TO_LAUNCH", 30.0)
-                assert 12.0 < v.pos()[0] < 18.0, v.pos()               # turned back at the fence, not at 25 m
+                assert 12.0 < v.pos()[0] < 18.0, v.pos()               # turned back at the fence
                 await fence.clear_geofence()
                 assert v.commander.fence is None
     asyncio.run(body())

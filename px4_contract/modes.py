@@ -80,6 +80,7 @@ class FlightMode(IntEnum):
     AUTO_MISSION = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.MISSION << SUB_MODE_SHIFT)
     AUTO_RTL = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.RTL << SUB_MODE_SHIFT)
     AUTO_LAND = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.LAND << SUB_MODE_SHIFT)
+    AUTO_FOLLOW_TARGET = (MainMode.AUTO << MAIN_MODE_SHIFT) | (AutoSubMode.FOLLOW_TARGET << SUB_MODE_SHIFT)
     POSCTL_ORBIT = (MainMode.POSCTL << MAIN_MODE_SHIFT) | (PosctlSubMode.ORBIT << SUB_MODE_SHIFT)
 
     @property

@@ -98,6 +98,14 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("GF_MAX_HOR_DIST", ParamType.REAL32, 0.0, "m", "geofence horizontal radius (0 off)", 0, 10000),
     ParamSpec("GF_MAX_VER_DIST", ParamType.REAL32, 0.0, "m", "geofence max height (0 off)", 0, 10000),
     ParamSpec("GF_ACTION", ParamType.INT32, 2, "", "geofence breach action", 0, 5),
+    # Follow-Me (PX4 src/modules/flight_mode_manager/tasks/FollowTarget/follow_target_params.c)
+    ParamSpec("FLW_TGT_HT", ParamType.REAL32, 8.0, "m", "follow height above home (or the target)", 8, math.inf),
+    ParamSpec("FLW_TGT_DST", ParamType.REAL32, 8.0, "m", "follow distance", 1, math.inf),
+    ParamSpec("FLW_TGT_FA", ParamType.REAL32, 180.0, "deg", "follow angle (0 front, clockwise; 180 behind)",
+              -180, 180),
+    ParamSpec("FLW_TGT_RS", ParamType.REAL32, 0.1, "", "target estimator responsiveness (lower: faster)", 0, 1),
+    ParamSpec("FLW_TGT_ALT_M", ParamType.INT32, 0, "", "altitude mode (0 constant, 1 terrain, 2 track target)", 0, 2),
+    ParamSpec("FLW_TGT_MAX_VEL", ParamType.REAL32, 5.0, "m/s", "max tangential speed round the target", 0, 20),
 )
 
 PARAMS_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

@@ -20,6 +20,7 @@ import vehicles.geofence as geofence
 from vehicles.backend import MotorState
 from vehicles.mav_enums import LandedState, MavResult
 import vehicles.navigator as navigator
+from vehicles.follow import FollowTarget
 from vehicles.mission_exec import Leg, MissionRun, Orbit
 
 log = logging.getLogger(__name__)
@@ -43,6 +44,8 @@ class OffboardSetpoint:
     vel_ned: np.ndarray
     yaw_rad: float
     yawrate_rad_s: float
+    # SET_ATTITUDE_TARGET instead: (roll rad, pitch rad, normalised thrust 0..1), yaw in yaw_rad
+    attitude: tuple[float, float, float] | None = None
 
 
 class Params:
@@ -105,6 +108,8 @@ class Commander:
         self.rtl_dest_ned = np.zeros(3)                # where RTL goes: home or the nearest rally point
         self.cruise_speed_m_s = 0.0                    # the waypoint cruise profile's current speed
         self.events: list[str] = []      # failsafe log, for tests and STATUSTEXT later
+        self.attitude_sp: tuple[float, float, float] | None = None  # offboard attitude flown this step
+        self.follow = FollowTarget()     # Follow-Me: the target heard in FOLLOW_TARGET (vehicles/follow.py)
 
     # ---- inputs -------------------------------------------------------------------------
     def on_setpoint(self, sp: OffboardSetpoint, t: float) -> None:
@@ -131,8 +136,8 @@ class Commander:
             return MavResult.DENIED
         if self.armed:
             return MavResult.ACCEPTED
-        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL):
-            return MavResult.DENIED
+        if self.mode in (FlightMode.AUTO_LAND, FlightMode.AUTO_RTL, FlightMode.AUTO_FOLLOW_TARGET):
+            return MavResult.DENIED  # PX4: Follow-Me "prevents arming" (docs.px4.io, Follow-Me Mode)
         if self.mode == FlightMode.OFFBOARD and not self.offboard_stream_ok(t):
             return MavResult.DENIED
         self.armed = True
@@ -174,6 +179,8 @@ class Commander:
             return self.start_mission(None, pos, yaw)
         elif mode == FlightMode.POSCTL_ORBIT:
             self.orbit = None            # switched to without DO_ORBIT: sit idle (hold), as PX4
+        elif mode == FlightMode.AUTO_FOLLOW_TARGET:
+            self.follow.offset_angle_rad = None  # PX4 starts where the vehicle stands (no jump)
         elif mode not in (FlightMode.AUTO_LOITER, FlightMode.POSCTL):
             return MavResult.UNSUPPORTED
         self.enter_hold(pos, yaw)
@@ -307,6 +314,8 @@ class Commander:
             self.landed_state = LandedState.ON_GROUND if self.landed else LandedState.IN_AIR
             return MotorState.OFF, NAN3, NAN3, yaw, math.nan, math.inf
         sp = navigator.setpoint(self, t, pos, vel, yaw)
+        self.attitude_sp = self.setpoint.attitude if (
+            self.mode == FlightMode.OFFBOARD and self.setpoint is not None) else None
         if self.landed and not sp.wants_up:
             self.landed_state = LandedState.ON_GROUND
             return MotorState.IDLE, sp.pos_sp, sp.vel_ff, sp.yaw_sp, sp.yawrate_sp, sp.z_up

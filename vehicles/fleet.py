@@ -170,11 +170,19 @@ class Fleet:
                                      float(s.agl_m[slot]), self.home_alt_amsl(slot))
             self.motor[slot], pos_sp[slot], vel_ff[slot], yaw_sp[slot], yawrate[slot], z_up[slot] = out
         flying = self.motor == MotorState.FLY
+        attitude = [(slot, v.commander.attitude_sp) for slot, v in enumerate(self.vehicles)
+                    if v.commander.attitude_sp is not None]
+        for slot, _ in attitude:  # the velocity loop idles (no error, no integration) under attitude
+            vel_ff[slot] = s.vel_ned[slot]
         yaw_command(self.yaw_cmd, yaw_sp, yawrate, s.att_rad[:, 2], flying, dt)
         ctl = self.ctl
         control_step(s.pos_ned, s.vel_ned, pos_sp, vel_ff, z_up, flying, self.yaw_cmd, self.gains.matrix,
                      ctl.vel_int, ctl.vel_prev, ctl.vel_dot, dt, self.last_vel_sp, self._roll, self._pitch,
                      self._thrust)
+        for slot, (roll, pitch, thrust) in attitude:  # offboard attitude: PX4 flies the setpoint as given
+            ctl.vel_int[slot] = 0.0
+            if flying[slot]:
+                self._roll[slot], self._pitch[slot], self._thrust[slot] = roll, pitch, thrust
         self.backend.step(dt, self._roll, self._pitch, self.yaw_cmd, self._thrust, self.motor)
         self._battery_dt += dt
         if self.steps % BATTERY_EVERY == 0:

@@ -69,9 +69,9 @@ def check_item(command: int, param1: float) -> MavMissionResult:
     if command in (POLYGON_INCLUSION, POLYGON_EXCLUSION):
         if not (math.isfinite(param1) and param1 >= 3 and param1 == int(param1)):
             return MavMissionResult.INVALID_PARAM1
-    elif command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION):
-        if not (math.isfinite(param1) and param1 > 0):
-            return MavMissionResult.INVALID_PARAM1
+    # a circle's radius is stored unchecked, as PX4's mavlink_mission.cpp stores circle_radius: a
+    # circle of radius <= 0 (MAVSDK-Python's geofence example sends Circle(Point(0, 0), 0, ...)
+    # because its GeofenceData wants one) is accepted and contains nothing (_in_circle)
     return MavMissionResult.ACCEPTED
 
 
@@ -132,7 +132,7 @@ def point_in_polygon(north: float, east: float, vertices_ne: np.ndarray) -> bool
 
 
 def _in_circle(north: float, east: float, circle: Circle) -> bool:
-    return math.hypot(north - circle.center_ne[0], east - circle.center_ne[1]) <= circle.radius_m
+    return circle.radius_m > 0 and math.hypot(north - circle.center_ne[0], east - circle.center_ne[1]) <= circle.radius_m
 
 
 def inside(fence: Fence, north: float, east: float) -> bool:

@@ -5,8 +5,12 @@
 current leg and which items it has just reached (the commander sends MISSION_ITEM_REACHED and
 MISSION_CURRENT for them). Items (MAVLink common, MAV_CMD): NAV_WAYPOINT (param1 hold time s,
 param2 acceptance radius m), NAV_LOITER_UNLIM, NAV_TAKEOFF (altitude z), NAV_LAND (lat/lon, or 0/0
-for "here"), NAV_RETURN_TO_LAUNCH. Positions are global (frames GLOBAL[_INT] AMSL,
-GLOBAL_RELATIVE_ALT[_INT] above home); other items are refused on upload as UNSUPPORTED.
+for "here"), NAV_RETURN_TO_LAUNCH, and the items without a position (MAV_FRAME_MISSION) that
+MAVSDK's Mission plugin sends: DO_CHANGE_SPEED (param2 m/s: the cruise speed from there on),
+NAV_DELAY (param1 s: hold where it is), and the camera/gimbal/mount/ROI/actuator items, which
+these vehicles, having no payload, pass over as PX4 does without one. Positions are global
+(frames GLOBAL[_INT] AMSL, GLOBAL_RELATIVE_ALT[_INT] above home); other items are refused on
+upload as UNSUPPORTED, as PX4's mavlink_mission.cpp refuses what it does not parse.
 
 ``orbit_setpoint`` is PX4's Orbit mode for multicopters (docs.px4.io, "Orbit (Multicopter)"):
 circle a centre at a radius (positive: clockwise seen from above), at a tangential speed of at
@@ -38,7 +42,17 @@ GLOBAL_AMSL_FRAMES = frozenset({MavFrame.GLOBAL, MavFrame.GLOBAL_INT})
 GLOBAL_RELATIVE_FRAMES = frozenset({MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT})
 GLOBAL_FRAMES = GLOBAL_AMSL_FRAMES | GLOBAL_RELATIVE_FRAMES
 NAV_WITH_POSITION = frozenset({MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND})
-MISSION_COMMANDS = NAV_WITH_POSITION | {MavCmd.NAV_RETURN_TO_LAUNCH}
+# What PX4's MavlinkMissionManager::parse_mavlink_mission_item accepts in MAV_FRAME_MISSION and
+# only a payload acts on (PX4 hands them to the camera, gimbal or actuator; these vehicles have none)
+PAYLOAD_COMMANDS = frozenset({
+    MavCmd.DO_CONTROL_VIDEO, MavCmd.DO_DIGICAM_CONTROL, MavCmd.DO_MOUNT_CONFIGURE, MavCmd.DO_MOUNT_CONTROL,
+    MavCmd.DO_SET_CAM_TRIGG_DIST, MavCmd.DO_SET_CAM_TRIGG_INTERVAL, MavCmd.DO_SET_ACTUATOR, MavCmd.DO_LAND_START,
+    MavCmd.DO_SET_ROI_WPNEXT_OFFSET, MavCmd.DO_SET_ROI_NONE, MavCmd.SET_CAMERA_MODE, MavCmd.SET_CAMERA_FOCUS,
+    MavCmd.DO_GIMBAL_MANAGER_PITCHYAW, MavCmd.DO_GIMBAL_MANAGER_CONFIGURE, MavCmd.IMAGE_START_CAPTURE,
+    MavCmd.IMAGE_STOP_CAPTURE, MavCmd.DO_TRIGGER_CONTROL, MavCmd.VIDEO_START_CAPTURE, MavCmd.VIDEO_STOP_CAPTURE})
+NO_POSITION_COMMANDS = PAYLOAD_COMMANDS | {MavCmd.DO_CHANGE_SPEED, MavCmd.NAV_DELAY}
+MISSION_COMMANDS = NAV_WITH_POSITION | NO_POSITION_COMMANDS | {MavCmd.NAV_RETURN_TO_LAUNCH}
+SPEED_DEFAULT = -2.0  # DO_CHANGE_SPEED param2: back to the vehicle's default (MPC_XY_CRUISE); -1: no change
 
 
 def check_global(item: MissionItem) -> MavMissionResult:
@@ -61,6 +75,8 @@ def check_mission_item(item: MissionItem) -> MavMissionResult:
         result = check_global(item)
         if result != MavMissionResult.ACCEPTED:
             return result
+    elif item.command in NO_POSITION_COMMANDS and item.frame != MavFrame.MISSION:
+        return MavMissionResult.UNSUPPORTED_FRAME  # PX4 parses these in MAV_FRAME_MISSION only
     if item.command == MavCmd.NAV_WAYPOINT:
         if not (math.isfinite(item.param1) and item.param1 >= 0):
             return MavMissionResult.INVALID_PARAM1
@@ -75,6 +91,9 @@ class LegKind(enum.Enum):
     TAKEOFF = "takeoff"
     LAND = "land"
     RTL = "rtl"
+    SPEED = "speed"  # DO_CHANGE_SPEED: hold_s carries the speed (m/s; <= 0: see SPEED_DEFAULT)
+    DELAY = "delay"  # NAV_DELAY: hold where the vehicle is for hold_s
+    PAYLOAD = "payload"  # camera, gimbal, ...: passed over
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +117,17 @@ def legs_from_items(items: Sequence[MissionItem], to_ned: ToNed, home_alt_amsl_m
     for item in items:
         if item.command == MavCmd.NAV_RETURN_TO_LAUNCH:
             legs.append(Leg(item.seq, LegKind.RTL, np.full(3, math.nan)))
+            continue
+        if item.command == MavCmd.DO_CHANGE_SPEED:
+            speed = float(item.param2) if math.isfinite(item.param2) else -1.0
+            legs.append(Leg(item.seq, LegKind.SPEED, np.full(3, math.nan), speed))
+            continue
+        if item.command == MavCmd.NAV_DELAY:
+            delay = float(item.param1) if math.isfinite(item.param1) and item.param1 > 0 else 0.0
+            legs.append(Leg(item.seq, LegKind.DELAY, np.full(3, math.nan), delay))
+            continue
+        if item.command in PAYLOAD_COMMANDS:
+            legs.append(Leg(item.seq, LegKind.PAYLOAD, np.full(3, math.nan)))
             continue
         lat, lon = item.x * 1e-7, item.y * 1e-7
         if item.x == 0 and item.y == 0:  # 0/0: "here" (PX4 reads it so for take-off and land)
@@ -136,6 +166,7 @@ class MissionRun:
         self.index = max(0, min(start_index, len(self.legs)))
         self._target: np.ndarray | None = None
         self._arrived_s: float | None = None
+        self.cruise_m_s: float | None = None  # set by DO_CHANGE_SPEED; None: the vehicle's MPC_XY_CRUISE
 
     @property
     def finished(self) -> bool:
@@ -166,7 +197,17 @@ class MissionRun:
                 reached.append(leg.seq)
                 self._advance()
                 return Guidance(LegKind.RTL, target, rtl=True), reached
-            if leg.kind == LegKind.TAKEOFF:
+            if leg.kind == LegKind.SPEED:  # PX4: > 0 sets the cruise speed, -2 the default, else no change
+                if leg.hold_s > 0:
+                    self.cruise_m_s = leg.hold_s
+                elif leg.hold_s == SPEED_DEFAULT:
+                    self.cruise_m_s = None
+            elif leg.kind == LegKind.DELAY:
+                if self._arrived_s is None:
+                    self._arrived_s = t_s
+                if t_s - self._arrived_s < leg.hold_s:
+                    return Guidance(leg.kind, target), reached
+            elif leg.kind == LegKind.TAKEOFF:
                 if pos_ned[2] - target[2] > TAKEOFF_REACHED_M:  # still below the take-off height
                     return Guidance(leg.kind, target), reached
             elif leg.kind == LegKind.LAND:
@@ -177,6 +218,8 @@ class MissionRun:
                     return Guidance(leg.kind, target, descend=True), reached
             elif leg.kind == LegKind.LOITER:
                 return Guidance(leg.kind, target), reached
+            elif leg.kind == LegKind.PAYLOAD:
+                pass  # no camera, gimbal or actuator to hand it to
             else:  # WAYPOINT
                 hor = math.hypot(pos_ned[0] - target[0], pos_ned[1] - target[1])
                 if hor > leg.acceptance_m or abs(pos_ned[2] - target[2]) > ALT_ACCEPTANCE_M:

@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from px4_contract import FlightMode
+import vehicles.follow as follow
 from vehicles.mav_enums import MavResult
 from vehicles.mission_exec import LegKind, orbit_setpoint
 
@@ -64,6 +65,8 @@ def setpoint(c: Commander, t: float, pos, vel, yaw: float) -> ModeSetpoint:
         return _mission(c, t, pos, vel, yaw)
     if mode == FlightMode.POSCTL_ORBIT:
         return _orbit(c, pos, vel, yaw)
+    if mode == FlightMode.AUTO_FOLLOW_TARGET:
+        return _follow(c, t, pos, yaw)
     if mode == FlightMode.OFFBOARD and c.setpoint is not None:
         return _offboard(c, pos)
     return ModeSetpoint(NAN3, NAN3, c.hold_yaw)
@@ -148,7 +151,8 @@ def _mission(c: Commander, t: float, pos, vel, yaw: float) -> ModeSetpoint:
     elif guidance.kind == LegKind.WAYPOINT:
         horizontal = math.hypot(pos[0] - pos_sp[0], pos[1] - pos_sp[1])
         if horizontal > WAYPOINT_CAPTURE_M:  # the cruise profile, altitude held by position
-            v2, c.cruise_speed_m_s = cruise_velocity(pos, pos_sp, c.cruise_speed_m_s, float(c.params["MPC_XY_CRUISE"]),
+            cruise = min(run.cruise_m_s or float(c.params["MPC_XY_CRUISE"]), float(c.params["MPC_XY_VEL_MAX"]))
+            v2, c.cruise_speed_m_s = cruise_velocity(pos, pos_sp, c.cruise_speed_m_s, cruise,
                                                      float(c.params["MPC_ACC_HOR"]), OUTER_DT_S)
             vel_ff = np.array([v2[0], v2[1], 0.0])
             pos_sp = np.array([math.nan, math.nan, pos_sp[2]])
@@ -186,8 +190,20 @@ def _orbit(c: Commander, pos, vel, yaw: float) -> ModeSetpoint:
     return ModeSetpoint(pos_sp, vel_ff, yaw_sp)
 
 
+def _follow(c: Commander, t: float, pos, yaw: float) -> ModeSetpoint:
+    p = c.params
+    cfg = follow.FollowConfig(float(p["FLW_TGT_HT"]), float(p["FLW_TGT_DST"]), float(p["FLW_TGT_FA"]),
+                              int(p["FLW_TGT_ALT_M"]), float(p["FLW_TGT_MAX_VEL"]))
+    pos_sp, vel_ff, yaw_sp = follow.setpoint(c.follow, cfg, t, OUTER_DT_S, pos, yaw, float(c.home_ned[2]))
+    c.hold_ned, c.hold_yaw = np.array(pos_sp, dtype=float), yaw_sp  # leaving the mode holds here
+    return ModeSetpoint(pos_sp, vel_ff, yaw_sp, wants_up=bool(pos_sp[2] < pos[2] - 0.2))
+
+
 def _offboard(c: Commander, pos) -> ModeSetpoint:
     sp = c.setpoint
+    if sp.attitude is not None:  # SET_ATTITUDE_TARGET: the fleet flies roll, pitch and thrust as given
+        c.hold_yaw = sp.yaw_rad
+        return ModeSetpoint(NAN3, NAN3, sp.yaw_rad, wants_up=sp.attitude[2] > float(c.params["MPC_THR_HOVER"]) * 0.5)
     pos_sp, vel_ff = sp.pos_ned, sp.vel_ned
     yaw_sp, yawrate_sp = c.hold_yaw, math.nan
     if math.isfinite(sp.yaw_rad):

@@ -27,6 +27,9 @@ M = mavlink
 MAX_POS_M = 1.0e4
 MAX_VEL_M_S = 50.0
 MAX_YAW_RATE = 20.0
+ATTITUDE_IGNORE = 128  # SET_ATTITUDE_TARGET type_mask: ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+NAN3 = np.full(3, math.nan)
+NAN3.flags.writeable = False
 class VehicleSurface:
     def __init__(self, world: World, slot: int, sysid: int, params: Params, telemetry: str = "lean") -> None:
         self.world = world
@@ -69,6 +72,10 @@ class VehicleSurface:
                 self.commander.on_gcs_heartbeat(self.t)
         elif mid == M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED:
             self._on_setpoint(link, msg)
+        elif mid == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
+            self._on_attitude(link, msg)
+        elif mid == M.MAVLINK_MSG_ID_FOLLOW_TARGET:
+            self._on_follow_target(msg)
         elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._on_command(link, msg)
         elif mid == M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
@@ -126,6 +133,40 @@ class VehicleSurface:
             return
         self.position_target = (msg.coordinate_frame, msg.type_mask, sp)
         self.commander.on_setpoint(sp, self.t)
+
+    def _on_attitude(self, link: MavLink, msg) -> None:
+        """SET_ATTITUDE_TARGET (what MAVSDK's ``offboard.set_attitude`` streams): PX4 flies the
+        quaternion's roll, pitch and yaw at the given normalised thrust in OFFBOARD. Body rates
+        alone (attitude ignored, type_mask bit 7) are not modelled and dropped as bad setpoints."""
+        counters = self.world.counters[self.slot]
+        if msg.target_system not in (0, self.sysid):
+            counters.not_for_us += 1
+            return
+        q = [float(x) for x in msg.q]
+        norm = math.sqrt(sum(x * x for x in q)) if all(math.isfinite(x) for x in q) else 0.0
+        thrust = float(msg.thrust)
+        if msg.type_mask & ATTITUDE_IGNORE or not 0.5 < norm < 1.5 or not (math.isfinite(thrust)
+                                                                           and 0.0 <= thrust <= 1.0):
+            counters.bad_setpoint += 1
+            return
+        w, x, y, z = (c / norm for c in q)
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        self.commander.on_setpoint(OffboardSetpoint(NAN3, NAN3, yaw, math.nan, (roll, pitch, thrust)), self.t)
+
+    def _on_follow_target(self, msg) -> None:
+        """FOLLOW_TARGET (no target fields: PX4 takes it from whoever sends it): the target's
+        lat/lon (1e7 deg), AMSL altitude and, when est_capabilities says so, its velocity."""
+        lat, lon, alt = msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180) or (msg.lat == 0 and msg.lon == 0):
+            self.world.counters[self.slot].bad_setpoint += 1
+            return
+        alt = alt if math.isfinite(alt) else self.home_alt_amsl()
+        ned = np.asarray(self.world.geodetic_to_ned(self.slot, lat, lon, alt), dtype=float)
+        vel = np.array([float(v) for v in msg.vel])
+        given = bool(msg.est_capabilities & 2) and bool(np.all(np.isfinite(vel))) and float(np.abs(vel).max()) <= MAX_VEL_M_S
+        self.commander.follow.measure(self.t, ned, vel if given else None, float(self.params["FLW_TGT_RS"]))
 
     def _parse_setpoint(self, msg) -> OffboardSetpoint | None:
         mask = msg.type_mask

@@ -215,7 +215,8 @@ def _gps_origin(v: TelemetrySource):
 
 def _autopilot_version(v: TelemetrySource):
     caps = (Capability.MISSION_FLOAT | Capability.PARAM_FLOAT | Capability.MISSION_INT | Capability.COMMAND_INT
-            | Capability.PARAM_ENCODE_BYTEWISE | Capability.SET_POSITION_TARGET_LOCAL_NED | Capability.MAVLINK2
+            | Capability.PARAM_ENCODE_BYTEWISE | Capability.SET_ATTITUDE_TARGET | Capability.SET_POSITION_TARGET_LOCAL_NED
+            | Capability.MAVLINK2
             | Capability.MISSION_FENCE | Capability.MISSION_RALLY)
     return M.MAVLink_autopilot_version_message(
         int(caps), PX4_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x5357, 0x4743, 0x5357000000 + v.sysid)

@@ -79,7 +79,8 @@ def test_plan_checks() -> None:
     mixed = [FenceVertex(INC, 3, 0, 0), FenceVertex(EXC, 3, 1, 0), FenceVertex(INC, 3, 1, 1)]
     assert geofence.check_plan(mixed) == MavMissionResult.INVALID
     assert geofence.check_item(INC, 2) == MavMissionResult.INVALID_PARAM1
-    assert geofence.check_item(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, 0.0) == MavMissionResult.INVALID_PARAM1
+    # PX4 stores a circle's radius unchecked (mavlink_mission.cpp): radius 0 is accepted ...
+    assert geofence.check_item(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, 0.0) == MavMissionResult.ACCEPTED
     assert geofence.check_item(MavCmd.NAV_WAYPOINT, 0.0) == MavMissionResult.UNSUPPORTED
 
 
@@ -92,3 +93,13 @@ def test_build_fence_maps_each_vertex_through_the_projection() -> None:
     np.testing.assert_allclose(fence.polygons[0].vertices_ne, [[0, 0], [100, 0], [100, 100], [0, 100]])
     assert fence.circles == (Circle((50.0, 50.0), 2.0, False),)
     assert geofence.inside(fence, 10, 10) and not geofence.inside(fence, 50, 51) and not geofence.inside(fence, 150, 0)
+
+
+def test_a_zero_radius_inclusion_circle_contains_nothing_and_leaves_the_polygon_in_charge() -> None:
+    """... and contains nothing: MAVSDK-Python's geofence example sends a polygon plus
+    Circle(Point(0, 0), 0, INCLUSION), and the vehicle stays fenced by the polygon alone."""
+    items = [FenceVertex(INC, 3, 0, 0), FenceVertex(INC, 3, 1, 0), FenceVertex(INC, 3, 0, 1),
+             FenceVertex(MavCmd.NAV_FENCE_CIRCLE_INCLUSION, 0.0, 5.0, 5.0)]
+    assert geofence.check_plan(items) == MavMissionResult.ACCEPTED
+    fence = geofence.build_fence(items, lambda lat, lon: (lat * 100.0, lon * 100.0))
+    assert geofence.inside(fence, 10, 10) and not geofence.inside(fence, 500, 500) and not geofence.inside(fence, 90, 90)

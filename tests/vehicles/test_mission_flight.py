@@ -131,6 +131,19 @@ def test_bad_items_are_refused_with_px4s_results_and_leave_the_old_plan(port_off
             local = [item(fleet, 0, MavCmd.NAV_WAYPOINT, frame=MavFrame.LOCAL_NED)]
             assert await upload(client, local) == MavMissionResult.UNSUPPORTED_FRAME
             assert len(await download(client, FENCE)) == 4  # the accepted fence is still there
+            # a payload item is accepted in MAV_FRAME_MISSION only, as PX4's mavlink_mission.cpp parses it
+            speed_global = [item(fleet, 0, MavCmd.DO_CHANGE_SPEED, p1=1, p2=3.0)]
+            assert await upload(client, speed_global) == MavMissionResult.UNSUPPORTED_FRAME
+            photo = [item(fleet, 0, MavCmd.IMAGE_START_CAPTURE, frame=MavFrame.MISSION)]
+            assert await upload(client, photo) == MavMissionResult.ACCEPTED
+            # PX4 stores a circle's radius unchecked: the zero-radius inclusion circle MAVSDK-Python's
+            # geofence example adds to a polygon is accepted, and the polygon alone fences the vehicle
+            zero_circle = square_fence(fleet, 20.0) + [item(fleet, 4, MavCmd.NAV_FENCE_CIRCLE_INCLUSION, p1=0.0,
+                                                            mtype=FENCE, here=True, frame=MavFrame.GLOBAL_INT)]
+            assert await upload(client, zero_circle, FENCE) == MavMissionResult.ACCEPTED
+            fence = fleet.vehicle(1).commander.fence
+            assert fence is not None and len(fence.circles) == 1 and not fleet.vehicle(1).commander.fence_breached(
+                fleet.vehicle(1).pos())
         finally:
             await fleet.stop()
     run(body())

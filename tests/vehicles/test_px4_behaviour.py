@@ -144,3 +144,69 @@ def test_reposition_outside_an_inclusion_fence_is_refused_as_px4_does() -> None:
     assert c.reposition(np.array([10.0, 0.0, here[2]]), math.nan, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
     fleet.advance(12.0, telemetry=False)
     np.testing.assert_allclose(v.pos()[:2], [10.0, 0.0], atol=0.5)  # inside: flown
+
+
+# ---- issue 20, item 7: what MAVSDK's examples ask of PX4 ---------------------------------------
+def test_do_change_speed_sets_the_mission_cruise_and_nav_delay_holds() -> None:
+    """DO_CHANGE_SPEED's param2 > 0 is the cruise speed from there on, -2 the default again
+    (MAVLink common; PX4 mission_block.cpp); NAV_DELAY holds for param1 s; payload items pass."""
+    from vehicles.mission_exec import MissionRun
+
+    here = np.zeros(3)
+    nan3 = np.full(3, math.nan)
+    legs = [Leg(0, LegKind.SPEED, nan3, 8.0), Leg(1, LegKind.PAYLOAD, nan3), Leg(2, LegKind.DELAY, nan3, 2.0),
+            Leg(3, LegKind.SPEED, nan3, -2.0), Leg(4, LegKind.LOITER, nan3)]
+    run = MissionRun(legs)
+    guidance, reached = run.step(0.0, here, landed=False)
+    assert reached == [0, 1] and guidance.kind == LegKind.DELAY and run.cruise_m_s == 8.0
+    assert run.step(1.9, here, landed=False)[1] == []
+    guidance, reached = run.step(2.0, here, landed=False)
+    assert reached == [2, 3] and guidance.kind == LegKind.LOITER and run.cruise_m_s is None
+
+
+@pytest.mark.parametrize("model", ["point", "f450"])
+def test_offboard_attitude_is_flown_as_given(model: str) -> None:
+    """SET_ATTITUDE_TARGET in OFFBOARD (what MAVSDK's set_attitude streams): roll and thrust as
+    given, no position loop (docs.px4.io, "Offboard Mode": attitude and thrust setpoints)."""
+    from vehicles.commander import OffboardSetpoint
+
+    fleet = airborne(model)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    nan3 = np.full(3, math.nan)
+    sp = OffboardSetpoint(nan3, nan3, 0.0, math.nan, (math.radians(20.0), 0.0, 0.55))
+    c.on_setpoint(sp, fleet.sim_t)
+    assert c.set_mode(FlightMode.OFFBOARD, fleet.sim_t, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    east0 = float(v.pos()[1])
+    for _ in range(100):  # 2 s, the setpoint restreamed at 50 Hz
+        c.on_setpoint(sp, fleet.sim_t)
+        fleet.step()
+    roll = math.degrees(float(fleet.backend.state.att_rad[0, 0]))
+    assert abs(roll - 20.0) < 2.0, roll
+    assert float(v.pos()[1]) - east0 > 1.0  # rolled right: accelerating east
+    assert c.mode == FlightMode.OFFBOARD
+
+
+def test_follow_target_holds_without_a_target_then_follows_behind_it() -> None:
+    """Follow-Me (docs.px4.io "Follow-Me Mode (Multicopter)"): no target, hold; a target moving
+    north is followed FLW_TGT_DST behind (south of) it at FLW_TGT_HT above home, facing it."""
+    fleet = airborne(FLW_TGT_DST=4.0, FLW_TGT_HT=8.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    assert c.set_mode(FlightMode.AUTO_FOLLOW_TARGET, fleet.sim_t, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    start = v.pos().copy()
+    fleet.advance(2.0, telemetry=False)
+    assert np.allclose(v.pos()[:2], start[:2], atol=0.2)  # nothing heard: it stays
+    target = np.array([10.0, 0.0, 0.0])
+    for k in range(40 * 50):  # 40 s: the target walks north at 1 m/s, FOLLOW_TARGET at 5 Hz
+        if k % 10 == 0:
+            c.follow.measure(fleet.sim_t, target.copy(), None, 0.1)
+        target[0] += 1.0 * 0.02
+        fleet.step()
+    behind = target - np.array([4.0, 0.0, 0.0])
+    assert math.hypot(*(v.pos()[:2] - behind[:2])) < 1.0, (v.pos(), behind)
+    assert abs(-float(v.pos()[2]) - 8.0) < 0.3
+    assert abs(math.remainder(float(fleet.backend.state.att_rad[0, 2]), 2 * math.pi)) < math.radians(10)  # north
+    assert c.arm(fleet.sim_t, v.pos().copy(), v.yaw()) == MavResult.ACCEPTED  # already armed
+    c.follow.heard_s -= 10.0  # the target goes quiet: lost, hold
+    here = v.pos().copy()
+    fleet.advance(3.0, telemetry=False)
+    assert math.hypot(*(v.pos()[:2] - here[:2])) < 1.5

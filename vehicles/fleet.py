@@ -210,6 +210,7 @@ class Fleet:
         for v, instance in zip(self.vehicles, self.instances):
             ports = sitl_ports(instance, unique_ports=cfg.unique_ports, offset=cfg.port_offset)
             verifier = Verifier(cfg.signing_key) if cfg.signing_key else None  # one replay table per vehicle
+            v.signing_key = cfg.signing_key
             for name, local, remote in (("api", ports.api_local, ports.api_remote),
                                         ("gcs", ports.gcs_local, ports.gcs_remote)):
                 link = MavLink(name, v.sysid, (ports.host, remote), v.handle, self.counters[v.slot],

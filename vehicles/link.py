@@ -18,7 +18,10 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 SIGNED_FLAG = 0x01
-UNSIGNED_ALLOWED = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
+# what PX4 accepts unsigned while signing is active (docs.px4.io "MAVLink Message Signing",
+# "Unsigned Message Allowlist")
+UNSIGNED_ALLOWED = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS,
+                    mavlink.MAVLINK_MSG_ID_ADSB_VEHICLE, mavlink.MAVLINK_MSG_ID_COLLISION}
 MAX_PEERS = 16
 SIGNING_EPOCH_UNIX_S = 1_420_070_400   # 2015-01-01, MAVLink signing timestamps count from here
 
@@ -94,16 +97,28 @@ class MavLink(asyncio.DatagramProtocol):
         self.counters = counters
         self.transport: asyncio.DatagramTransport | None = None
         self.encoder = mavlink.MAVLink(_Sink(self), srcSystem=sysid, srcComponent=1)
-        self.verifier = verifier if verifier is not None else (Verifier(key) if key else None)
-        if key:
-            self.encoder.signing.secret_key = key
-            self.encoder.signing.sign_outgoing = True
-            self.encoder.signing.link_id = link_id
-            self.encoder.signing.timestamp = signing_timestamp_now()
+        self.link_id = link_id
+        self.verifier: Verifier | None = None
+        self.set_key(key, verifier if verifier is not None else (Verifier(key) if key else None))
         self._parsers: dict[tuple[str, int], mavlink.MAVLink] = {}
         self.sock = None         # the bound socket, when the fleet made it (for ``drain``)
         self.sent = 0
         self.received = 0
+
+    def set_key(self, key: bytes | None, verifier: Verifier | None, timestamp: int = 0) -> None:
+        """Sign with ``key`` from now on and check incoming frames with ``verifier`` (None, None:
+        signing off). Outgoing timestamps continue from the larger of ours, ``timestamp`` (a
+        SETUP_SIGNING's initial_timestamp) and the clock, so they never go back."""
+        self.verifier = verifier
+        signing = self.encoder.signing
+        if key:
+            signing.secret_key = key
+            signing.sign_outgoing = True
+            signing.link_id = self.link_id
+            signing.timestamp = max(int(signing.timestamp or 0), int(timestamp), signing_timestamp_now())
+        else:
+            signing.secret_key = None
+            signing.sign_outgoing = False
 
     # ---- asyncio.DatagramProtocol ------------------------------------------------------
     def connection_made(self, transport) -> None:

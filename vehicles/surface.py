@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from px4_contract import PARAMS, PARAMS_BY_NAME, decode_param_value, encode_custom_mode, encode_param_value
 from px4_contract import flight_mode_from_custom
 from vehicles.commander import Commander, OffboardSetpoint, Params
-from vehicles.link import MavLink
+from vehicles.link import MavLink, Verifier
 from vehicles.mav_enums import FORCE_DISARM_MAGIC, MAV_TYPE_GCS, MavCmd, MavFrame, MavResult, ModeFlag
 from vehicles.mission_service import MISSION_COMMANDS, MISSION_MSG_IDS, MissionService
 from vehicles.telemetry import BUILDERS, TELEMETRY_PROFILES, Streams
@@ -46,6 +46,8 @@ class VehicleSurface:
         self.heartbeats_sent = 0
         self.position_target: tuple | None = None
         self._events_reported = 0
+        self.signing_key: bytes | None = None  # the key both links sign with (set by the fleet, SETUP_SIGNING)
+        self.signing_log: list[str] = []  # what SETUP_SIGNING did, for tests and logs
 
     # ---- state accessors ------------------------------------------------------------------
     @property
@@ -76,6 +78,8 @@ class VehicleSurface:
             self._on_attitude(link, msg)
         elif mid == M.MAVLINK_MSG_ID_FOLLOW_TARGET:
             self._on_follow_target(msg)
+        elif mid == M.MAVLINK_MSG_ID_SETUP_SIGNING:
+            self._on_setup_signing(msg)
         elif mid in (M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT):
             self._on_command(link, msg)
         elif mid == M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
@@ -154,6 +158,29 @@ class VehicleSurface:
         pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
         yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         self.commander.on_setpoint(OffboardSetpoint(NAN3, NAN3, yaw, math.nan, (roll, pitch, thrust)), self.t)
+
+    def _on_setup_signing(self, msg) -> None:
+        """SETUP_SIGNING as PX4 takes it (docs.px4.io "MAVLink Message Signing"): on any link,
+        broadcast or addressed to us; refused while armed; with no key it is taken unsigned, with a
+        key only signed with that key (the link has already dropped anything else: SETUP_SIGNING is
+        not on the unsigned allowlist); an all-zero key and timestamp turns signing off, any other
+        key replaces the one both links sign and check with. MAVLink has no answer to it."""
+        if msg.target_system not in (0, self.sysid) or msg.target_component not in (0, 1):
+            self.world.counters[self.slot].not_for_us += 1
+            return
+        key, stamp = bytes(msg.secret_key), int(msg.initial_timestamp)
+        if self.commander.armed:
+            self.signing_log.append("SETUP_SIGNING refused: armed")
+            return
+        if key == bytes(32) and stamp != 0:
+            self.signing_log.append("SETUP_SIGNING refused: all-zero key")
+            return
+        new_key = None if key == bytes(32) else key
+        verifier = Verifier(new_key) if new_key else None  # one replay table for both links, as at start
+        for link in self.links():
+            link.set_key(new_key, verifier, stamp)
+        self.signing_key = new_key
+        self.signing_log.append("signing key set" if new_key else "signing off")
 
     def _on_follow_target(self, msg) -> None:
         """FOLLOW_TARGET (no target fields: PX4 takes it from whoever sends it): the target's

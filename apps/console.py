@@ -79,7 +79,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     run_dir = args.out or Path("runs") / time.strftime("console-%Y%m%d-%H%M%S", time.gmtime())
     run_dir.mkdir(parents=True, exist_ok=True)
     embedded = args.embedded is not None
-    cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir), params=scenario.params,
+    cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir, preflight=scenario.preflight), params=scenario.params,
                         environment=scenario.environment, tuning=scenario.tuning, source=source,
                         vehicles=vehicle_spec(args), expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=scenario.seed,

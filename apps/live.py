@@ -20,6 +20,7 @@ from typing import Any
 from gcs.frames import GeoPoint
 from gcs.loop import GcsConfig, LinkConfig
 from gcs.loop.link_options import LinkOptions, add_link_arguments, link_options
+from gcs.loop.preflight import PreflightPolicy
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
 from gcs.targets import Groups
@@ -92,6 +93,7 @@ class LiveScenario:
     operator: dict[str, Any] | None  # the scenario's [operator] table, None without a scenario
     seed: int
     groups: Groups = field(default_factory=Groups)  # the scenario's [groups] (docs/scenarios.md)
+    preflight: PreflightPolicy = field(default_factory=PreflightPolicy)  # its [failsafe] table (scenarios.sitl)
 
 
 def load_live_scenario(path: Path | None, seed: int | None) -> LiveScenario:
@@ -106,8 +108,11 @@ def load_live_scenario(path: Path | None, seed: int | None) -> LiveScenario:
         raise BadInput(str(exc)) from None
     except FileNotFoundError:
         raise BadInput(f"{path}: no such scenario file") from None
+    from scenarios.sitl import failsafe_policy
+
     return LiveScenario(sc.couzin, sc.environment, sc.tuning, dict(sc.operator),
-                        seed if seed is not None else int(sc.values.get("run.seed", 0)), sc.groups)
+                        seed if seed is not None else int(sc.values.get("run.seed", 0)), sc.groups,
+                        failsafe_policy(sc))
 
 
 def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] | None, *,
@@ -145,7 +150,8 @@ def make_operator_source(config: dict[str, Any], environment: Environment, seed:
         raise BadInput(f"--operator {config['kind']}: {exc}") from None
 
 
-def gcs_config(args: argparse.Namespace, seed: int, *, run_dir: Path | None = None) -> GcsConfig:
+def gcs_config(args: argparse.Namespace, seed: int, *, run_dir: Path | None = None,
+               preflight: PreflightPolicy | None = None) -> GcsConfig:
     """The GCS for these arguments: loopback and the simulated vehicles' home for ``--embedded``,
     every interface and the vehicles' own origins for ``--connect``; tlogs and the tick log under
     ``run_dir`` when given."""
@@ -156,7 +162,7 @@ def gcs_config(args: argparse.Namespace, seed: int, *, run_dir: Path | None = No
     reference = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m) if embedded else None
     loop = LoopConfig(log_path=run_dir / "ticks.jsonl" if run_dir is not None else None, seed=seed)
     return GcsConfig(link=link, loop=loop, reference=reference, speed_factor=args.speed_factor,
-                     override_preflight=args.override_preflight)
+                     preflight=preflight or PreflightPolicy(), override_preflight=args.override_preflight)
 
 
 def vehicle_spec(args: argparse.Namespace) -> VehicleSpec | None:

@@ -27,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
                         help="sitl: the GCS and the vehicles on one clock: exact rates, never a late tick, "
                              "as fast as the CPUs allow up to --speed-factor (default on)")
+    parser.add_argument("--override-preflight", action="store_true",
+                        help="sitl: start the swarm even if a vehicle would not fail safe (the refusal is logged)")
     parser.add_argument("--port-offset", type=int, default=0,
                         help="sitl: add this to every port (beside a real SITL or other runs)")
     parser.add_argument("--record", type=Path, metavar="FILE",
@@ -61,11 +63,16 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             print(f"swarmgcs run: {exc}", file=sys.stderr)
             return 2
+        if args.override_preflight and args.backend != "sitl":
+            print("swarmgcs run: --override-preflight: only with --backend sitl (the kinematic backend has no vehicles)",
+                  file=sys.stderr)
+            return 2
         sitl_options = None
         if args.backend == "sitl":
             from scenarios.sitl import SitlOptions
 
-            sitl_options = SitlOptions(link=link, port_offset=args.port_offset, lockstep=args.lockstep)
+            sitl_options = SitlOptions(link=link, port_offset=args.port_offset, lockstep=args.lockstep,
+                                       override_preflight=args.override_preflight)
         metrics = execute(args.scenario, backend=args.backend, out_dir=out_dir, overrides=overrides,
                           speed_factor=sitl_speed_factor(args.speed_factor, args.lockstep), plots=not args.no_plots,
                           quiet=args.quiet, record_path=args.record, sitl_options=sitl_options)

@@ -76,7 +76,7 @@ async def _serve(args: argparse.Namespace) -> int:
     op_cfg = operator_config([args.operator], scenario.operator, kinds=OPERATORS, default="webxr")
     source = make_operator_source(op_cfg, scenario.environment, scenario.seed)
     embedded = args.embedded is not None
-    config = gcs_config(args, scenario.seed)
+    config = gcs_config(args, scenario.seed, preflight=scenario.preflight)
     environment = scenario.environment
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -105,6 +105,14 @@ SCHEMA: dict[str, Key] = {
     "world.ref_lat_deg": Key("float", PX4_SITL_HOME[0], "latitude of the world NED origin (deg)", lambda x: -90 <= x <= 90, "in [-90, 90]"),
     "world.ref_lon_deg": Key("float", PX4_SITL_HOME[1], "longitude of the world NED origin (deg)", lambda x: -180 <= x <= 180, "in [-180, 180]"),
     "world.ref_alt_m": Key("float", PX4_SITL_HOME[2], "altitude AMSL of the world NED origin (m)"),
+    # failsafe (sitl backend and console): what each vehicle does on its own, set by the GCS's
+    # pre-flight check before the swarm starts (PX4 parameters; gcs/loop/preflight.py refuses to
+    # start a vehicle that would not fail safe: none, warning, terminate, disarm, or > 2 s)
+    "failsafe.offboard_loss_timeout_s": Key("float", 1.0, "COM_OF_LOSS_T: setpoints missing this long is offboard loss (s)", lambda x: 0 < x <= 60, "in (0, 60]"),
+    "failsafe.offboard_loss_action": Key("str", "hold", "COM_OBL_RC_ACT: then hold, return, land, terminate or disarm", choices=("hold", "return", "land", "terminate", "disarm")),
+    "failsafe.datalink_loss_timeout_s": Key("int", 10, "COM_DL_LOSS_T: no GCS heartbeat this long is data-link loss (s)", lambda x: 5 <= x <= 300, "in [5, 300]"),
+    "failsafe.datalink_loss_action": Key("str", "hold", "NAV_DLL_ACT: then none, hold, return, land, terminate or disarm", choices=("none", "hold", "return", "land", "terminate", "disarm")),
+    "failsafe.geofence_action": Key("str", "hold", "GF_ACTION: on a fence breach none, warning, hold, return, land or terminate", choices=("none", "warning", "hold", "return", "land", "terminate")),
     # operator: the kind here; each kind's own keys come from vr_input's schema
     "operator.kind": Key("str", "none", "who steers: none, or a vr_input source kind"),
 }
@@ -125,6 +133,7 @@ class Scenario:
     tuning: Tuning
     operator: Mapping[str, Any] = field(default_factory=dict)  # {"kind": ..., **kind keys}
     groups: Groups = field(default_factory=Groups)  # [groups]: named sets of sysids for fleet actions and waves
+    named: frozenset[str] = frozenset()  # the keys the file or --set gave (the rest are defaults)
 
     @property
     def n_agents(self) -> int:
@@ -332,7 +341,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
     tuning = Tuning(alpha=values["influence.alpha"], K=values["influence.K"], B=values["influence.B"],
                     sign=InfluenceSign(values["influence.sign"]), u_max=values["influence.u_max"] or None)
     return Scenario(name=name, source=source, values=values, couzin=couzin, environment=environment,
-                    tuning=tuning, operator=operator, groups=groups)
+                    tuning=tuning, operator=operator, groups=groups, named=frozenset(flat))
 
 
 def _resolve_groups(flat: Mapping[str, Any], origin: Mapping[str, str]) -> Groups:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import logging
 import math
 import os
 import time
@@ -32,15 +33,19 @@ from gcs.link import EventKind, LinkConfig
 from gcs.link.codec import SigningConfig
 from gcs.loop.api import Gcs, GcsConfig
 from gcs.loop.metrics import MetricsRecorder, make_recorder
+from gcs.loop.preflight import PreflightPolicy
 from gcs.loop.lockstep import LockstepClock
 from gcs.loop.link_options import LinkOptions
 from gcs.loop.runner import LoopConfig, LoopSnapshot
 from gcs.loop.tick import TickOutput
 from gcs.loop.vehicles_proc import VehicleLaunchError, VehicleSpec, VehiclesProcess
 from gcs.types import ControllerPair, SwarmView
+from px4_contract import DllAction, GeofenceAction, OffboardLossAction
 from scenarios.config import Scenario
 
-__all__ = ["SitlBringUpError", "SitlOptions", "SitlResult", "run_sitl"]
+__all__ = ["SitlBringUpError", "SitlOptions", "SitlResult", "failsafe_policy", "run_sitl"]
+
+log = logging.getLogger(__name__)
 
 
 class SitlBringUpError(RuntimeError):
@@ -67,6 +72,37 @@ class SitlResult:
     metrics: dict[str, Any]
     recorder: MetricsRecorder  # the runner's shared recorder (same metrics as kinematic)
     bring_up: dict[str, str] = field(default_factory=dict)
+
+
+FAILSAFE_PARAMETERS = {  # scenario key -> (PX4 parameter, {choice: value} or None for a number)
+    "failsafe.offboard_loss_timeout_s": ("COM_OF_LOSS_T", None),
+    "failsafe.offboard_loss_action": ("COM_OBL_RC_ACT", {
+        "hold": OffboardLossAction.HOLD, "return": OffboardLossAction.RETURN, "land": OffboardLossAction.LAND,
+        "terminate": OffboardLossAction.TERMINATE, "disarm": OffboardLossAction.DISARM}),
+    "failsafe.datalink_loss_timeout_s": ("COM_DL_LOSS_T", None),
+    "failsafe.datalink_loss_action": ("NAV_DLL_ACT", {
+        "none": DllAction.DISABLED, "hold": DllAction.HOLD, "return": DllAction.RETURN, "land": DllAction.LAND,
+        "terminate": DllAction.TERMINATE, "disarm": DllAction.DISARM}),
+    "failsafe.geofence_action": ("GF_ACTION", {
+        "none": GeofenceAction.NONE, "warning": GeofenceAction.WARNING, "hold": GeofenceAction.HOLD,
+        "return": GeofenceAction.RETURN, "land": GeofenceAction.LAND, "terminate": GeofenceAction.TERMINATE}),
+}
+
+
+def failsafe_policy(scenario: Scenario) -> PreflightPolicy:
+    """The pre-flight policy of the scenario's [failsafe] table: the GCS sets each parameter to the
+    scenario's value (the keys the file names even over a vehicle's own safe choice, the defaults
+    only where the vehicle's value would not fail safe) and then refuses what would not fail safe."""
+    values: dict[str, float] = {}
+    exact = set()
+    for key, (param, table) in FAILSAFE_PARAMETERS.items():
+        if param == "COM_DL_LOSS_T" and key not in scenario.named:
+            continue  # not a pre-flight parameter unless asked for (the vehicles' 10 s is PX4's)
+        raw = scenario.values[key]
+        values[param] = float(raw if table is None else table[raw])
+        if key in scenario.named:
+            exact.add(param)
+    return PreflightPolicy(values=values, exact=frozenset(exact))
 
 
 def _reference(scenario: Scenario) -> GeoPoint:
@@ -133,7 +169,7 @@ async def run_sitl_async(scenario: Scenario, out_dir: Path, *, speed_factor: flo
                           **options.link.config_kwargs())  # type: ignore[arg-type]
     loop_cfg = LoopConfig(seed=scenario.seed, log_path=(out_dir / "ticks.jsonl") if options.tick_log else None)
     gcfg = GcsConfig(link=link_cfg, loop=loop_cfg, reference=ref, speed_factor=speed_factor,
-                     override_preflight=options.override_preflight)
+                     preflight=failsafe_policy(scenario), override_preflight=options.override_preflight)
     params = scenario.couzin
     recorder = make_recorder(scenario, n, keep_trajectories=n <= 512)
     # build the recorder's JIT kernels now, not on the first tick of the flight
@@ -189,6 +225,8 @@ async def _fly(gcs: Gcs, scenario: Scenario, recorder: MetricsRecorder, bring_up
     sep = options.takeoff_separation_m
     base_alt = max(2.5, spawn_alt - sep * (n - 1) / 2.0)
     await step("arm", gcs.arm_all(sysids))
+    if gcs.preflight.override and gcs.preflight.refused(sysids):  # --override-preflight: said in swarmgcs.log
+        log.warning("pre-flight refusal overridden (--override-preflight): %s", gcs.preflight.describe(sysids))
     await step("takeoff", gcs.takeoff_all(base_alt, separation_m=sep, sysids=sysids,
                                           timeout_s=options.bring_up_timeout_s))
     # record every tick from the moment the swarm starts
@@ -263,6 +301,10 @@ async def _fly(gcs: Gcs, scenario: Scenario, recorder: MetricsRecorder, bring_up
         "cpu_s_per_sim_s_vehicles": round((cost1[2] - cost0[2]) / swarm_s, 4),
         "tick_compute_ms_median": round(1e3 * float(np.median(gcs.loop.tick_compute_s)), 3),
         "bring_up": dict(bring_up),
+        # the pre-flight check's verdicts; "override" True: --override-preflight started vehicles it refused
+        "preflight": {"override": gcs.preflight.override, "describe": gcs.preflight.describe(sysids),
+                      "refused": {str(v.sysid): v.reason for v in gcs.preflight.refused(sysids)},
+                      "changed": {str(v.sysid): list(v.changed) for v in gcs.preflight.verdicts if v.changed}},
         "bring_up_wall_s": round(time.monotonic() - wall0, 3),
         "tlogs": "tlogs/",
     })

@@ -51,11 +51,16 @@ class PreflightPolicy:
         "NAV_DLL_ACT": float(DllAction.HOLD), "GF_ACTION": float(GeofenceAction.HOLD)})
     apply: bool = True
     max_offboard_loss_s: float = 2.0
+    # set to ``values`` whatever the vehicle has, even a safe choice of its own: what a scenario's
+    # [failsafe] table names (docs/scenarios.md)
+    exact: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
         unknown = set(self.values) - set(FAILSAFE_PARAMS) - {"GF_MAX_HOR_DIST", "GF_MAX_VER_DIST", "COM_DL_LOSS_T"}
         if unknown:
             raise ValueError(f"PreflightPolicy.values: unknown parameters {sorted(unknown)}")
+        if not set(self.exact) <= set(self.values):
+            raise ValueError(f"PreflightPolicy.exact: {sorted(set(self.exact) - set(self.values))} not in values")
         if not (self.max_offboard_loss_s > 0 and math.isfinite(self.max_offboard_loss_s)):
             raise ValueError("PreflightPolicy.max_offboard_loss_s must be > 0")
 

@@ -85,7 +85,8 @@ async def check_vehicle(link: Link, sysid: int, environment: Environment, policy
     if policy.apply:
         todo = [(n, w) for n, w in policy.values.items()
                 if (have := values.get(n)) is None
-                or not (abs(have - w) <= 1e-6 * max(1.0, abs(w)) or already_safe(n, have, policy))]
+                or not (abs(have - w) <= 1e-6 * max(1.0, abs(w))
+                        or (n not in policy.exact and already_safe(n, have, policy)))]
         echoes = await asyncio.gather(*(_set(link, sysid, n, w) for n, w in todo))
         for (name, _), echoed in zip(todo, echoes, strict=True):
             if echoed is None:

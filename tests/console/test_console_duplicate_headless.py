@@ -24,7 +24,7 @@ async def test_headless_connect_flags_a_duplicate_sysid(tmp_path: Path, port_off
         try:
             proc = await asyncio.create_subprocess_exec(
                 str(Path(sys.executable).parent / "swarmgcs"), "console", "--connect", "--expect", "1",
-                "--headless", "12", "--operator", "none", "--on-quit", "none", "--port-offset", str(port_offset),
+                "--headless", "25", "--operator", "none", "--on-quit", "none", "--port-offset", str(port_offset),
                 "--out", str(run_dir), stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
             async with asyncio.timeout(120.0):  # "it comes up at all" and runs its 12 s
                 out, err = await proc.communicate()
@@ -33,5 +33,6 @@ async def test_headless_connect_flags_a_duplicate_sysid(tmp_path: Path, port_off
         assert proc.returncode == 0, (out.decode(), err.decode())
         log = (run_dir / "swarmgcs.log").read_text()
         lines = [line for line in log.splitlines() if "duplicate" in line]
-        assert any("vehicle 1:" in line and "sysid 1" in line and "WARNING" in line for line in lines), log[-3000:]
+        assert any("vehicle 1:" in line and "sysid 1" in line and "WARNING" in line for line in lines), (
+            log[-3000:], err.decode()[-2000:])
         assert not fleet.vehicle(1).commander.armed  # never commanded

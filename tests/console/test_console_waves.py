@@ -55,7 +55,9 @@ class RogueHeartbeats:
 def _args(tmp_path: Path, offset: int) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    return parser.parse_args(["--embedded", "16", "--model", "point", "--scenario", "canyon", "--speed-factor", "3",
+    # 2x, not 3x: at load 8-12 on the 2 shared cores 16 vehicles at 3x took 8 s to ACK a take-off
+    # and some never climbed within the proof's 60 s (the full suite of 2026-12-24 21:42)
+    return parser.parse_args(["--embedded", "16", "--model", "point", "--scenario", "canyon", "--speed-factor", "2",
                               "--takeoff-alt", "3", "--port-offset", str(offset), "--out", str(tmp_path),
                               "--loop-in", "thread"])
 

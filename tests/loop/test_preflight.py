@@ -140,8 +140,9 @@ async def test_the_swarm_is_refused_when_a_vehicle_would_not_fail_safe_until_ove
 
 
 async def test_after_the_gcs_is_gone_a_vehicle_pushed_out_acts_on_its_own_fence(port_offset) -> None:
-    """The GCS fences the vehicle and closes; a go-to beyond the fence (here straight into the
-    commander, as a pilot's goto or a gust would push it) meets the vehicle's own GF_ACTION."""
+    """The GCS fences the vehicle and closes; a push beyond the fence (here straight into the
+    commander's hold point, as a gust would push it: a DO_REPOSITION outside the fence is held
+    where it is, as PX4's navigator holds it) meets the vehicle's own GF_ACTION."""
     policy = PreflightPolicy(values=dict(PreflightPolicy().values) | {"GF_ACTION": 3.0})
     fleet, gcs = await _fly(port_offset, FENCED, policy, n=1, GF_ACTION=0)  # 0 is unsafe: the policy's 3 goes in
     try:
@@ -152,7 +153,7 @@ async def test_after_the_gcs_is_gone_a_vehicle_pushed_out_acts_on_its_own_fence(
         v = fleet.vehicle(1)
         assert v.commander.fence is not None and v.params["GF_ACTION"] == 3
         pos = v.pos().copy()
-        assert v.commander.reposition(np.array([pos[0], 40.0, pos[2]]), 0.0, pos, v.yaw()) == 0
+        v.commander.enter_hold(np.array([pos[0], 40.0, pos[2]]), v.yaw())
         t0 = fleet.sim_t
         async with asyncio.timeout(30.0):
             while v.commander.mode != FlightMode.AUTO_RTL:

@@ -54,7 +54,7 @@ def test_override_preflight_needs_the_sitl_backend() -> None:
 
 @pytest.mark.slow
 def test_sitl_refuses_a_scenario_that_would_not_fail_safe_unless_overridden(tmp_path: Path, port_offset: int) -> None:
-    overrides = {"vehicles.model": "point", "vehicles.count": 2, "run.duration_s": 3.0,
+    overrides = {"vehicles.model": "point", "vehicles.count": 2, "run.duration_s": 3.0, "spawn.center_ned": [0, 0, -4],
                  "failsafe.datalink_loss_action": "none", "failsafe.geofence_action": "return"}
     with pytest.raises(SitlBringUpError, match="NAV_DLL_ACT=0"):
         execute(ROOT / "scenarios" / "milling.toml", backend="sitl", out_dir=tmp_path / "refused",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from gcs.loop.link_options import add_link_arguments, link_options
 from scenarios.config import SCHEMA, ScenarioError, parse_overrides
@@ -33,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sitl: add this to every port (beside a real SITL or other runs)")
     parser.add_argument("--record", type=Path, metavar="FILE",
                         help="record the operator's controller samples to FILE (JSONL; replay with operator.kind=replay)")
+    parser.add_argument("--no-twin", action="store_true",
+                        help="skip the alpha = 0 twin (the same seed without influence) and the retention figures")
+    parser.add_argument("--twin-cache", type=Path, metavar="DIR",
+                        help="where twins are kept (default $SWARMGCS_TWIN_CACHE or ~/.cache/swarmgcs/twins)")
     parser.add_argument("--no-plots", action="store_true", help="skip the plots")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--list-keys", action="store_true", help="print every scenario key with its default and exit")
@@ -75,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
                                        override_preflight=args.override_preflight)
         metrics = execute(args.scenario, backend=args.backend, out_dir=out_dir, overrides=overrides,
                           speed_factor=sitl_speed_factor(args.speed_factor, args.lockstep), plots=not args.no_plots,
-                          quiet=args.quiet, record_path=args.record, sitl_options=sitl_options)
+                          quiet=args.quiet, record_path=args.record, sitl_options=sitl_options,
+                          twin=not args.no_twin, twin_cache=args.twin_cache)
     except ScenarioError as exc:
         print(f"swarmgcs run: {exc}", file=sys.stderr)
         return 2
@@ -91,4 +97,36 @@ def run(args: argparse.Namespace) -> int:
         for k in ("p_group_mean", "m_group_mean", "min_separation_m", "safety_events", "traversed")
     )
     print(f"wrote {out_dir}/ (metrics.json, timeseries.csv): {summary}")
+    for line in result_lines(metrics):
+        print(line)
     return 0
+
+
+def result_lines(metrics: dict[str, Any]) -> list[str]:
+    """What ``swarmgcs run`` prints after a run: the influence figures no setting fixes and,
+    with a twin, the retention verdict (docs/scenarios.md, "What a run writes")."""
+    from gcs.loop.retention import retention_verdict
+
+    def f(key: str, fmt: str = ".3g") -> str:
+        v = metrics.get(key)
+        return "—" if v is None else (format(v, fmt) if isinstance(v, float) else str(v))
+
+    lines = []
+    if metrics.get("engaged_at_s") is not None:
+        bind = metrics.get("bound_bind_fraction")
+        withheld = bind is not None and bind > 0.5
+        lines.append(f"influence: engaged at {f('engaged_at_s', '.1f')} s; bound binds {f('bound_bind_fraction', '.2f')} of "
+                     f"agent-ticks; " + ("autonomy figures withheld (a bound decides them)" if withheld else
+                                         f"turn_agreement {f('turn_agreement', '.2f')}, intrusion_median "
+                                         f"{f('intrusion_median', '.2f')}, autonomy_share_during {f('autonomy_share_during', '.2f')}"))
+    if metrics.get("traversed_at_s") is not None or metrics.get("traversed") is not None:
+        lines.append(f"task: traversed {f('traversed')} (N-1 beyond the far face at {f('traversed_at_s', '.1f')} s, "
+                     f"{f('traverse_after_engage_s', '.1f')} s after engaging); wall contacts "
+                     f"{f('wall_contact_agent_steps')} agent-steps; largest_group_share {f('largest_group_share', '.2f')}")
+    if metrics.get("retention_window_ticks"):
+        rows = retention_verdict(metrics)
+        ok = all(r[2] for r in rows if r[2] is not None) and all(r[2] is not None for r in rows)
+        lines.append(f"retention against the alpha = 0 twin ({f('retention_window_s', '.1f')} s influenced): "
+                     f"{'kept' if ok else 'NOT kept'}")
+        lines += [f"  {'ok ' if r[2] else ('-- ' if r[2] is None else 'NO ')} {r[0]}: {r[1]}" for r in rows]
+    return lines

@@ -26,7 +26,7 @@ from gcs.clock import Clock, RealClock
 from gcs.frames import GeoPoint
 from gcs.link import Fleet, Link, LinkConfig, LinkEvent
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
-from gcs.link.mission import PlanItem
+from gcs.link.mission import MissionItem
 from gcs.loop import actions, batch
 from gcs.loop.actions import ActionRow, GroupResult, KillMethod
 from gcs.loop.proof import LANDED
@@ -298,7 +298,7 @@ class Gcs:
         ``rounds`` tries for the vehicles that failed only."""
         return await batch.set_params(self._link, self._targets(sysids), dict(values), rounds=rounds)
 
-    async def upload_all(self, kind: str, items: Sequence[PlanItem] | Mapping[int, Sequence[PlanItem]],
+    async def upload_all(self, kind: str, items: Sequence[MissionItem] | Mapping[int, Sequence[MissionItem]],
                          sysids: Sequence[int] | None = None, *, rounds: int = 3) -> GroupResult:
         """Upload a mission, fence or rally plan (``kind``) to every target, read each back and
         retry the failures only (gcs.loop.batch.upload_plans)."""

@@ -17,7 +17,7 @@ import math
 from collections.abc import Awaitable, Callable, Mapping, Sequence
 
 from gcs.link import Link, mission
-from gcs.link.mission import PlanItem
+from gcs.link.mission import MissionItem
 from gcs.loop.actions import ActionRow, GroupResult, _fan_out
 from px4_contract.mavlink_enums import MavMissionType
 
@@ -34,7 +34,7 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
 
 
-def plans_equal(sent: Sequence[PlanItem], read: Sequence[PlanItem]) -> str:
+def plans_equal(sent: Sequence[MissionItem], read: Sequence[MissionItem]) -> str:
     """"" when the plan read back is the plan sent; else the first difference in one line."""
     if len(sent) != len(read):
         return f"read back {len(read)} items, sent {len(sent)}"
@@ -67,10 +67,10 @@ async def _rounds(action: str, sysids: Sequence[int], one: Callable[[int], Await
 
 
 async def upload_plans(link: Link, sysids: Sequence[int], mission_type: MavMissionType,
-                       items: Sequence[PlanItem] | Mapping[int, Sequence[PlanItem]], *, rounds: int = 3
+                       items: Sequence[MissionItem] | Mapping[int, Sequence[MissionItem]], *, rounds: int = 3
                        ) -> GroupResult:
     """Upload a plan (the same to each vehicle, or one per sysid) and read it back."""
-    def plan_of(s: int) -> Sequence[PlanItem]:
+    def plan_of(s: int) -> Sequence[MissionItem]:
         return items[s] if isinstance(items, Mapping) else items  # type: ignore[index]
 
     async def one(s: int) -> ActionRow:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from scripted_peer import ScriptedPeer
+from gcs.chaos.scripted_peer import ScriptedPeer
 
 from gcs.clock import RealClock
 from gcs.link import Link, LinkConfig

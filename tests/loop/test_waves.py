@@ -14,7 +14,7 @@ from loop_helpers import ENV, MILLING, TUNING, gcs_config
 from gcs.loop import Gcs
 from gcs.loop.batch import plans_equal
 from gcs.loop.waves import Spacing, SpacingKind, WaveState, plan_groups
-from gcs.link.mission import PlanItem
+from gcs.link.mission import MissionItem
 from gcs.targets import Groups
 from px4_contract.mavlink_enums import MavCmd, MavFrame
 from vehicles.fleet import Fleet as VehicleFleet
@@ -77,7 +77,7 @@ async def test_abort_sends_no_further_wave_and_batch_upload_reads_back(port_offs
             params = await gcs.set_params_all({"MPC_XY_CRUISE": 4.0, "RTL_RETURN_ALT": 12.0}, [1, 2, 3, 4])
             assert params.ok and {r.outcome for r in params.rows} == {"verified"}, params.describe()
             assert all(vf.vehicle(s).commander.params["MPC_XY_CRUISE"] == 4.0 for s in (1, 2, 3, 4))
-            item = PlanItem(MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL_RELATIVE_ALT_INT, x=473977420, y=85455940, z=5.0)
+            item = MissionItem(MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL_RELATIVE_ALT_INT, x=473977420, y=85455940, z=5.0)
             plan = await gcs.upload_all("mission", [item, item], [1, 2, 3, 4])
             assert plan.ok and all("read back equal" in r.detail for r in plan.rows), plan.describe()
             assert plans_equal([item], [item, item]) == "read back 2 items, sent 1"

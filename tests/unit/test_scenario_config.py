@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 import tomllib
+
+from gcs.targets import Groups
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +60,9 @@ def test_shipped_scenarios_load(name: str) -> None:
     written = {**inherited, **own}
     assert written, f"{name}: sets nothing"
     for key, value in written.items():
+        if key.startswith("groups."):  # [groups] is its own table (gcs.targets), not a scenario key
+            assert dict(s.groups.table)[key.removeprefix("groups.")] == Groups.from_table({"g": value}).table[0][1], key
+            continue
         assert key in SCHEMA or key.startswith("operator."), key
         assert same_value(s.values[key], value), (key, value, s.values[key])
     assert s.n_agents == s.values["vehicles.count"] and s.name == name

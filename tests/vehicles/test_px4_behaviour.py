@@ -107,8 +107,9 @@ def test_a_waypoint_is_flown_at_mpc_xy_cruise(model: str) -> None:
 def test_nav_acc_rad_is_the_acceptance_radius_of_an_item_without_one() -> None:
     from vehicles.mission_exec import legs_from_items
     from vehicles.mission_protocol import MissionItem
-    items = [MissionItem(0, 6, MavCmd.NAV_WAYPOINT, 0, 0.0, 0, 0, 10, 10, 5.0, 0, 0, 1),
-             MissionItem(1, 6, MavCmd.NAV_WAYPOINT, 0, 3.0, 0, 0, 10, 10, 5.0, 0, 0, 1)]
+    # frame 6 = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT; param2 is NAV_WAYPOINT's acceptance radius
+    items = [MissionItem(command=MavCmd.NAV_WAYPOINT, frame=6, param2=0.0, x=10, y=10, z=5.0, seq=0),
+             MissionItem(command=MavCmd.NAV_WAYPOINT, frame=6, param2=3.0, x=10, y=10, z=5.0, seq=1)]
     legs = legs_from_items(items, lambda lat, lon, alt: np.zeros(3), 488.0, default_acceptance_m=10.0)
     assert [leg.acceptance_m for leg in legs] == [10.0, 3.0]
 

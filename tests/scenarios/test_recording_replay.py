@@ -46,9 +46,39 @@ def test_a_recorded_scripted_run_replays_to_the_same_swarm(tmp_path: Path) -> No
     assert flown(other.metrics) != flown(scripted.metrics)
 
 
+def same_up_to_platform(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Equal, floats to CROSS_PLATFORM_REL. The shipped file holds the hand poses a scripted
+    operator computed from the swarm on the box that recorded it; on a CPU where numpy takes other
+    SIMD paths (AVX-512 against AVX2) the swarm differs in the last bits, and the poses with it
+    (seen: 1e-14 relative in the 35-s run's metrics). A change of the model or the operator moves
+    them by orders of magnitude more. Bit-identity on one box is the test above."""
+    if a.keys() != b.keys():
+        return False
+    for k, v in a.items():
+        w = b[k]
+        if isinstance(v, float) and isinstance(w, float):
+            if not (v == w or abs(v - w) <= CROSS_PLATFORM_REL * max(abs(v), abs(w)) + 1e-12):
+                return False
+        elif isinstance(v, dict) and isinstance(w, dict):
+            if not same_up_to_platform(v, w):
+                return False
+        elif isinstance(v, list | tuple) and isinstance(w, list | tuple):
+            if len(v) != len(w) or not all(same_up_to_platform({"x": x}, {"x": y}) for x, y in zip(v, w, strict=True)):
+                return False
+        elif v != w:
+            return False
+    return True
+
+
+CROSS_PLATFORM_REL = 1e-6
+
+
 def test_the_shipped_recording_replays_to_the_run_that_made_it() -> None:
     made = run_kinematic(load_scenario("canyon", SHIPPED_RUN))
     replayed = run_kinematic(load_scenario("canyon", as_replay(SHIPPED_RUN, SHIPPED)))
-    assert flown(replayed.metrics) == flown(made.metrics), (
+    # and the comparison can fail: a run on another seed is not the same up to the platform
+    other = run_kinematic(load_scenario("canyon", {**as_replay(SHIPPED_RUN, SHIPPED), "run.seed": 2}))
+    assert not same_up_to_platform(flown(other.metrics), flown(made.metrics))
+    assert same_up_to_platform(flown(replayed.metrics), flown(made.metrics)), (
         f"{SHIPPED.name} no longer replays to the scripted run that made it (the model or the canyon "
         f"operator changed since it was recorded): remake it with `{REGENERATE}`")

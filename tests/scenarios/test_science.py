@@ -63,8 +63,31 @@ def test_fig7_reduced_a_strong_push_turns_the_average_yaw_toward_its_target(seed
 
 
 REGRESSION = DATA / "canyon_milling_seed1.json"
+PLATFORM_KEY = "_platform"
+# Across platforms the same code does not give the same bits: numpy picks its SIMD paths for the
+# transcendental functions at run time (AVX-512 and AVX2 boxes differ in the last bit of tanh,
+# exp, sin ...), and the milling dynamics amplify a last-bit difference to ~1e-3 of turn agreement
+# in 90 s (seen: figures stored on an AVX-512 box, run on an AVX2 AMD EPYC). So the stored run is
+# compared to the bit where it was made, and across platforms the discrete outcomes exactly and
+# the continuous figures to CROSS_PLATFORM_REL -- still far inside what a change of the model moves.
+CROSS_PLATFORM_REL = 0.02
+DISCRETE_KEYS = ("engaged_at_s", "traversed_at_s", "wall_contact_agent_steps", "largest_group_share")
 REGRESSION_KEYS = ("engaged_at_s", "traversed_at_s", "wall_contact_agent_steps", "largest_group_share", "bound_bind_fraction",
                    "turn_agreement", "intrusion_median", "m_group_before", "nn_ks_during", "nn_median_ratio", "goal_speed_m_s")
+
+
+def platform_print() -> dict:
+    """What decides the last bits of a run besides the code: the numeric libraries' versions and
+    the SIMD features numpy dispatches to on this CPU."""
+    import platform
+
+    import llvmlite
+    import numba
+    import numpy as np
+    umath = np._core._multiarray_umath
+    simd = sorted(k for k, on in umath.__cpu_features__.items() if on and k in umath.__cpu_dispatch__)
+    return {"machine": platform.machine(), "numpy": np.__version__, "numba": numba.__version__,
+            "llvmlite": llvmlite.__version__, "numpy_simd": simd}
 
 
 def regression_figures() -> dict:
@@ -76,12 +99,20 @@ def test_canyon_milling_seed1_is_the_stored_run() -> None:
     """Numbers tied to code: seed 1 (90 s) equals the stored figures. After a change that is
     meant to move them: python -m tests.scenarios.test_science, and say why in the commit."""
     stored = json.loads(REGRESSION.read_text())
+    made_on = stored.pop(PLATFORM_KEY)
+    same_platform = made_on == platform_print()
     now = regression_figures()
     assert now.keys() == stored.keys()
     for k, v in stored.items():
-        assert now[k] == (pytest.approx(v, rel=1e-9, abs=1e-12) if isinstance(v, float) else v), k
+        if not isinstance(v, float) or k in DISCRETE_KEYS:
+            assert now[k] == v, k
+        elif same_platform:
+            assert now[k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
+        else:
+            assert now[k] == pytest.approx(v, rel=CROSS_PLATFORM_REL, abs=1e-9), (k, made_on, platform_print())
 
 
 if __name__ == "__main__":
-    REGRESSION.write_text(json.dumps(regression_figures(), indent=1, sort_keys=True) + "\n")
+    REGRESSION.write_text(json.dumps({**regression_figures(), PLATFORM_KEY: platform_print()}, indent=1,
+                                     sort_keys=True) + "\n")
     print(f"wrote {REGRESSION}")

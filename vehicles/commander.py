@@ -249,6 +249,7 @@ class Commander:
             return MavResult.DENIED
         self.enter_hold(pos, yaw)
         self.rtl_phase = 0
+        self.cruise_speed_m_s = 0.0  # the return leg starts from the climb, at rest horizontally
         self.rtl_dest_ned = navigator.rtl_destination(self.home_ned, self.rally_ned, pos)
         self.mode = FlightMode.AUTO_RTL
         return MavResult.ACCEPTED

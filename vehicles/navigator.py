@@ -5,7 +5,8 @@ reduced to position/velocity/yaw setpoints for the vectorised controller (NaN: n
 
 The commander owns the modes, the failsafes and the land detector; this module owns the
 guidance of each mode, including the parts where PX4's behaviour needs more than a fixed point:
-- RTL (docs.px4.io "Return Mode (Multicopter)", RTL_TYPE=0): climb to RTL_RETURN_ALT, fly to the
+- RTL (docs.px4.io "Return Mode (Multicopter)", RTL_TYPE=0): climb to RTL_RETURN_ALT, fly (at
+  MPC_XY_CRUISE with MPC_ACC_HOR, as the navigator's default cruising speed) to the
   nearest of home and the rally points, land there;
 - mission waypoints (docs.px4.io "Mission Mode (Multicopter)", MPC_XY_CRUISE, MPC_ACC_HOR): flown
   at the cruise speed, accelerating and braking at no more than MPC_ACC_HOR, the item accepted
@@ -105,10 +106,17 @@ def _rtl(c: Commander, pos) -> ModeSetpoint:
         wants_up = True
         if abs(pos[2] - return_z) < RTL_CLIMB_DONE_M:
             c.rtl_phase = 1
-    if c.rtl_phase == 1:  # return
+    if c.rtl_phase == 1:  # return, at the cruise speed as PX4's navigator flies it (no mission speed: MPC_XY_CRUISE)
         pos_sp = np.array([dest[0], dest[1], return_z])
-        if math.hypot(pos[0] - dest[0], pos[1] - dest[1]) < RTL_ARRIVED_M:
+        horizontal = math.hypot(pos[0] - dest[0], pos[1] - dest[1])
+        if horizontal < RTL_ARRIVED_M:
             c.rtl_phase = 2
+        elif horizontal > WAYPOINT_CAPTURE_M:
+            cruise = min(float(c.params["MPC_XY_CRUISE"]), float(c.params["MPC_XY_VEL_MAX"]))
+            v2, c.cruise_speed_m_s = cruise_velocity(pos, dest, c.cruise_speed_m_s, cruise,
+                                                     float(c.params["MPC_ACC_HOR"]), OUTER_DT_S)
+            vel_ff = np.array([v2[0], v2[1], 0.0])
+            pos_sp = np.array([math.nan, math.nan, return_z])
     if c.rtl_phase == 2:  # land at the destination
         pos_sp = np.array([dest[0], dest[1], math.nan])
         vel_ff = _descent(c)

@@ -73,6 +73,25 @@ def test_rtl_lands_at_a_rally_point_closer_than_home() -> None:
     np.testing.assert_allclose(v.pos()[:2], [0.0, 0.0], atol=1.0)
 
 
+@pytest.mark.parametrize("model", ["point", "f450"])
+def test_rtl_returns_at_mpc_xy_cruise_not_at_the_velocity_limit(model: str) -> None:
+    """PX4's navigator gives RTL no cruising speed of its own (Navigator::get_cruising_speed is -1
+    outside a planned mission), so the flight task flies it at MPC_XY_CRUISE."""
+    fleet = airborne(model, alt_m=6.0, RTL_RETURN_ALT=6.0, MPC_XY_CRUISE=4.0, MPC_ACC_HOR=2.0)
+    v, c = fleet.vehicles[0], fleet.vehicles[0].commander
+    c.enter_hold(np.array([50.0, 0.0, -6.0]), v.yaw())
+    fleet.advance(30.0, telemetry=False)
+    assert abs(v.pos()[0] - 50.0) < 1.0
+    assert c.rtl(v.pos().copy(), v.yaw()) == MavResult.ACCEPTED
+    speeds, t0 = [], fleet.sim_t
+    while c.armed and fleet.sim_t - t0 < 90.0:
+        fleet.step()
+        speeds.append(math.hypot(*fleet.backend.state.vel_ned[0, :2]))
+    assert not c.armed
+    assert 3.7 < max(speeds) < 4.4, max(speeds)  # MPC_XY_CRUISE, not MPC_XY_VEL_MAX (12 m/s)
+    np.testing.assert_allclose(v.pos()[:2], [0.0, 0.0], atol=1.0)
+
+
 def test_cruise_profile_respects_speed_and_acceleration() -> None:
     speed, pos, target = 0.0, np.zeros(2), np.array([100.0, 0.0])
     speeds = []

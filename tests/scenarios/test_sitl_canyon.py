@@ -63,7 +63,8 @@ def test_pulses_keep_the_scenarios_clock_over_mavlink(tmp_path: Path, port_offse
     t_on = ts["t"][on]
     assert 9.5 <= t_on[0] <= 10.8 and 17.0 <= t_on[-1] <= 18.5, (t_on[0], t_on[-1])
     i0, i1 = np.searchsorted(ts["t"], 10.0), np.searchsorted(ts["t"], 18.0)
-    # the nudging pulse (pulse.toml: influence.u_max 0.5, the plane stays where the pulse put it)
-    # moves the centroid ~4 m east in those 8 s; the plane that rode with the swarm pushed it 8+ m
+    # the pulse puts the plane 8 m east of the centroid and holds it there (pulse.toml: no cap, the
+    # stroke-bounded law), and the swarm closes on it: 8.3-9.0 m in those 8 s in four runs at load
+    # 4-6 (2026-12-25), while the swarm's own drift over the 8 s before was 0.5-1.2 m
     moved_e = ts["centroid_e"][i1] - ts["centroid_e"][i0]
-    assert moved_e > 2.5, moved_e
+    assert moved_e > 5.0, moved_e

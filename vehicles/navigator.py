@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from px4_contract import FlightMode
+from px4_contract import PARAMS_BY_NAME, FlightMode
 import vehicles.follow as follow
 from vehicles.mav_enums import MavResult
 from vehicles.mission_exec import LegKind, orbit_setpoint
@@ -112,15 +112,29 @@ def _rtl(c: Commander, pos) -> ModeSetpoint:
         if horizontal < RTL_ARRIVED_M:
             c.rtl_phase = 2
         elif horizontal > WAYPOINT_CAPTURE_M:
-            cruise = min(float(c.params["MPC_XY_CRUISE"]), float(c.params["MPC_XY_VEL_MAX"]))
-            v2, c.cruise_speed_m_s = cruise_velocity(pos, dest, c.cruise_speed_m_s, cruise,
-                                                     float(c.params["MPC_ACC_HOR"]), OUTER_DT_S)
+            cruise, acc = cruise_limits(c)
+            v2, c.cruise_speed_m_s = cruise_velocity(pos, dest, c.cruise_speed_m_s, cruise, acc, OUTER_DT_S)
             vel_ff = np.array([v2[0], v2[1], 0.0])
             pos_sp = np.array([math.nan, math.nan, return_z])
     if c.rtl_phase == 2:  # land at the destination
         pos_sp = np.array([dest[0], dest[1], math.nan])
         vel_ff = _descent(c)
     return ModeSetpoint(pos_sp, vel_ff, c.hold_yaw, wants_up=wants_up)
+
+
+def param_within_range(c: Commander, name: str) -> float:
+    """A parameter as the flight task may use it: PARAM_SET takes any finite value (as PX4's does;
+    the range is metadata for ground stations), so a speed or acceleration is kept within its
+    documented range where a hostile value would break the arithmetic (sqrt of a negative)."""
+    spec = PARAMS_BY_NAME[name]
+    return min(max(float(c.params[name]), spec.min_value), spec.max_value)
+
+
+def cruise_limits(c: Commander, cruise_m_s: float | None = None) -> tuple[float, float]:
+    """(cruise speed, horizontal acceleration) of an auto leg: ``cruise_m_s`` (a mission's
+    DO_CHANGE_SPEED) or MPC_XY_CRUISE, never above MPC_XY_VEL_MAX; MPC_ACC_HOR."""
+    cruise = min(cruise_m_s or param_within_range(c, "MPC_XY_CRUISE"), param_within_range(c, "MPC_XY_VEL_MAX"))
+    return max(cruise, 0.0), param_within_range(c, "MPC_ACC_HOR")
 
 
 def cruise_velocity(pos, target, speed_before: float, cruise_m_s: float, acc_m_s2: float, dt_s: float
@@ -159,9 +173,8 @@ def _mission(c: Commander, t: float, pos, vel, yaw: float) -> ModeSetpoint:
     elif guidance.kind == LegKind.WAYPOINT:
         horizontal = math.hypot(pos[0] - pos_sp[0], pos[1] - pos_sp[1])
         if horizontal > WAYPOINT_CAPTURE_M:  # the cruise profile, altitude held by position
-            cruise = min(run.cruise_m_s or float(c.params["MPC_XY_CRUISE"]), float(c.params["MPC_XY_VEL_MAX"]))
-            v2, c.cruise_speed_m_s = cruise_velocity(pos, pos_sp, c.cruise_speed_m_s, cruise,
-                                                     float(c.params["MPC_ACC_HOR"]), OUTER_DT_S)
+            cruise, acc = cruise_limits(c, run.cruise_m_s)
+            v2, c.cruise_speed_m_s = cruise_velocity(pos, pos_sp, c.cruise_speed_m_s, cruise, acc, OUTER_DT_S)
             vel_ff = np.array([v2[0], v2[1], 0.0])
             pos_sp = np.array([math.nan, math.nan, pos_sp[2]])
         else:

@@ -95,7 +95,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     source = (SourceTap(made, op_cfg["kind"], record=inputs if args.loop_in == "thread" else None, header=header)
               if made else None)
     embedded = args.embedded is not None
-    cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir), params=scenario.params,
+    cfg = GcsPortConfig(gcs=gcs_config(args, scenario.seed, run_dir=run_dir, preflight=scenario.preflight), params=scenario.params,
                         environment=scenario.environment, tuning=scenario.tuning, source=source,
                         vehicles=vehicle_spec(args), expect_vehicles=args.embedded if embedded else args.expect,
                         on_quit=QuitPolicy(args.on_quit), run_dir=run_dir, operator=op_cfg, seed=scenario.seed,
@@ -105,7 +105,7 @@ def build(args: argparse.Namespace) -> tuple[GcsPortConfig, ConsoleSettings, Pat
     where = f"{args.embedded} embedded {args.model}" if embedded else "connected"
     settings = ConsoleSettings(takeoff_alt_m=args.takeoff_alt, on_quit=args.on_quit, autostart=args.autostart,
                                auto_quit_s=args.headless, keymap=tuple(keymap.items()),
-                               keymap_file=str(keymap_file or ""),
+                               keymap_file=str(keymap_file or ""), groups=scenario.groups,
                                title=f"swarmgcs console · {where} · operator {op_cfg['kind']}")
     return cfg, settings, run_dir
 

@@ -76,6 +76,8 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_Z_VEL_MAX_DN", ParamType.REAL32, 1.5, "m/s", "max descent velocity", 0.5, 4),
     ParamSpec("MPC_TILTMAX_AIR", ParamType.REAL32, 45.0, "deg", "max tilt in air", 20, 89),
     ParamSpec("MPC_ACC_HOR", ParamType.REAL32, 3.0, "m/s^2", "horizontal acceleration (auto)", 2, 15),
+    ParamSpec("MPC_XY_CRUISE", ParamType.REAL32, 5.0, "m/s", "default horizontal velocity in mission", 3, 20),
+    ParamSpec("NAV_ACC_RAD", ParamType.REAL32, 10.0, "m", "default acceptance radius", 0.05, 200),
     ParamSpec("MPC_LAND_SPEED", ParamType.REAL32, 0.7, "m/s", "landing descent speed", 0.6, 4),
     ParamSpec("MPC_TKO_SPEED", ParamType.REAL32, 1.5, "m/s", "take-off climb speed", 1, 5),
     ParamSpec("MPC_XY_VEL_P_ACC", ParamType.REAL32, 1.8, "1/s", "horizontal velocity P gain", 1.2, 5),
@@ -96,6 +98,14 @@ PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("GF_MAX_HOR_DIST", ParamType.REAL32, 0.0, "m", "geofence horizontal radius (0 off)", 0, 10000),
     ParamSpec("GF_MAX_VER_DIST", ParamType.REAL32, 0.0, "m", "geofence max height (0 off)", 0, 10000),
     ParamSpec("GF_ACTION", ParamType.INT32, 2, "", "geofence breach action", 0, 5),
+    # Follow-Me (PX4 src/modules/flight_mode_manager/tasks/FollowTarget/follow_target_params.c)
+    ParamSpec("FLW_TGT_HT", ParamType.REAL32, 8.0, "m", "follow height above home (or the target)", 8, math.inf),
+    ParamSpec("FLW_TGT_DST", ParamType.REAL32, 8.0, "m", "follow distance", 1, math.inf),
+    ParamSpec("FLW_TGT_FA", ParamType.REAL32, 180.0, "deg", "follow angle (0 front, clockwise; 180 behind)",
+              -180, 180),
+    ParamSpec("FLW_TGT_RS", ParamType.REAL32, 0.1, "", "target estimator responsiveness (lower: faster)", 0, 1),
+    ParamSpec("FLW_TGT_ALT_M", ParamType.INT32, 0, "", "altitude mode (0 constant, 1 terrain, 2 track target)", 0, 2),
+    ParamSpec("FLW_TGT_MAX_VEL", ParamType.REAL32, 5.0, "m/s", "max tangential speed round the target", 0, 20),
 )
 
 PARAMS_BY_NAME: dict[str, ParamSpec] = {p.name: p for p in PARAMS}

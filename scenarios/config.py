@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from gcs.types import NOISE_ORDERS, CouzinParams, DampingOn, Environment, InfluenceSign, Tuning, Wall
+from gcs.targets import Groups, TargetError
 
 __all__ = [
     "SCHEMA",
@@ -108,11 +109,19 @@ SCHEMA: dict[str, Key] = {
     "world.ref_lat_deg": Key("float", PX4_SITL_HOME[0], "latitude of the world NED origin (deg)", lambda x: -90 <= x <= 90, "in [-90, 90]"),
     "world.ref_lon_deg": Key("float", PX4_SITL_HOME[1], "longitude of the world NED origin (deg)", lambda x: -180 <= x <= 180, "in [-180, 180]"),
     "world.ref_alt_m": Key("float", PX4_SITL_HOME[2], "altitude AMSL of the world NED origin (m)"),
+    # failsafe (sitl backend and console): what each vehicle does on its own, set by the GCS's
+    # pre-flight check before the swarm starts (PX4 parameters; gcs/loop/preflight.py refuses to
+    # start a vehicle that would not fail safe: none, warning, terminate, disarm, or > 2 s)
+    "failsafe.offboard_loss_timeout_s": Key("float", 1.0, "COM_OF_LOSS_T: setpoints missing this long is offboard loss (s)", lambda x: 0 < x <= 60, "in (0, 60]"),
+    "failsafe.offboard_loss_action": Key("str", "hold", "COM_OBL_RC_ACT: then hold, return, land, terminate or disarm", choices=("hold", "return", "land", "terminate", "disarm")),
+    "failsafe.datalink_loss_timeout_s": Key("int", 10, "COM_DL_LOSS_T: no GCS heartbeat this long is data-link loss (s)", lambda x: 5 <= x <= 300, "in [5, 300]"),
+    "failsafe.datalink_loss_action": Key("str", "hold", "NAV_DLL_ACT: then none, hold, return, land, terminate or disarm", choices=("none", "hold", "return", "land", "terminate", "disarm")),
+    "failsafe.geofence_action": Key("str", "hold", "GF_ACTION: on a fence breach none, warning, hold, return, land or terminate", choices=("none", "warning", "hold", "return", "land", "terminate")),
     # operator: the kind here; each kind's own keys come from vr_input's schema
     "operator.kind": Key("str", "none", "who steers: none, or a vr_input source kind"),
 }
 
-SECTIONS = sorted({k.split(".")[0] for k in SCHEMA})
+SECTIONS = sorted({k.split(".")[0] for k in SCHEMA} | {"groups"})  # [groups]: name = [sysids] (gcs.targets)
 WALL_KEYS = {"north_m": 0.0, "thickness_m": 2.0, "gap_east_min_m": -4.0, "gap_east_max_m": 4.0}
 
 
@@ -127,6 +136,8 @@ class Scenario:
     environment: Environment
     tuning: Tuning
     operator: Mapping[str, Any] = field(default_factory=dict)  # {"kind": ..., **kind keys}
+    groups: Groups = field(default_factory=Groups)  # [groups]: named sets of sysids for fleet actions and waves
+    named: frozenset[str] = frozenset()  # the keys the file or --set gave (the rest are defaults)
 
     @property
     def n_agents(self) -> int:
@@ -291,7 +302,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
         origin[key] = "--set"
     values: dict[str, Any] = {}
     for key, value in flat.items():
-        if key.startswith("operator."):
+        if key.startswith(("operator.", "groups.")):
             continue
         if key not in SCHEMA:
             raise _fail(origin[key], key, f"unknown key{_suggest(key, list(SCHEMA))}")
@@ -299,6 +310,7 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
     for key, spec in SCHEMA.items():
         if key not in values and not key.startswith("operator."):
             values[key] = spec.default
+    groups = _resolve_groups(flat, origin)
     if values["spawn.density"] is not None and values["spawn.radius_m"] is not None:
         raise _fail(source, "spawn.radius_m", "set either spawn.density or spawn.radius_m, not both")
     operator = _resolve_operator(flat, source)
@@ -336,7 +348,19 @@ def scenario_from_mapping(table: Mapping[str, Any], *, source: str = "<mapping>"
                     stroke_m=values["influence.stroke_m"], stroke_speed_m_s=values["influence.stroke_speed_m_s"],
                     damping_on=DampingOn(values["influence.damping_on"]), gate_repulsion=values["influence.gate_repulsion"])
     return Scenario(name=name, source=source, values=values, couzin=couzin, environment=environment,
-                    tuning=tuning, operator=operator)
+                    tuning=tuning, operator=operator, groups=groups, named=frozenset(flat))
+
+
+def _resolve_groups(flat: Mapping[str, Any], origin: Mapping[str, str]) -> Groups:
+    """The ``[groups]`` table (name = [sysids] or "1-4,7"), in file order; one line on a bad entry."""
+    table = {k.removeprefix("groups."): v for k, v in flat.items() if k.startswith("groups.")}
+    if not table:
+        return Groups()
+    first = next(k for k in flat if k.startswith("groups."))
+    try:
+        return Groups.from_table(table, where=f"{origin[first]}: groups")
+    except TargetError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:

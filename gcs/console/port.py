@@ -40,6 +40,7 @@ class _Stopped(Exception):
 
 SWITCH_INTERVAL_S = 0.001
 
+
 class GcsPort:
     """A Gcs on its own thread and event loop; see the module docstring."""
 

@@ -61,4 +61,5 @@ class LoopPort(Protocol):
 
 
 ACTIONS = ("arm_all", "takeoff_all", "start_swarm", "hold_all", "land_all", "rtl_all", "kill_all", "leave_swarm",
-           "rejoin_swarm", "override_preflight")  # Gcs verbs; each but the last takes sysids=[...]
+           "rejoin_swarm", "override_preflight",  # Gcs verbs; each but the last takes sysids=[...]
+           "land_waves", "rtl_waves", "abort_waves", "set_param_all")  # waves take plan= and spacing=

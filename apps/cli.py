@@ -34,11 +34,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("apps.bench", "benchmarks that print figures and ratios"),
     "vehicles": ("vehicles.launcher", "start N simulated PX4-like vehicles on PX4 SITL ports"),
     "vr": ("apps.vr", "VR controller tools: probe, calibrate, record"),
-    "view": ("apps.view", "serve the 3-D view (and WebXR input) in the browser"),
+    "view": ("apps.view", "serve the 3-D view (and WebXR or gamepad input) in the browser"),
     "console": ("apps.console", "the operator console (Textual)"),
     "chaos": ("apps.chaos", "run the fault suite and print its figures"),
     "soak": ("apps.soak", "fly a GCS for simulated hours and report memory, descriptors, ticks per hour"),
     "keys": ("apps.keys", "MAVLink signing keys"),
+    "trial": ("apps.trial", "HSI trials: run a subject's protocol, report across subjects and operators"),
 }
 
 

@@ -131,11 +131,16 @@ def operator_config(tokens: list[str] | None, scenario_operator: dict[str, Any] 
         if len(rest) != 1:
             raise BadInput("--operator replay: expected one FILE (a .jsonl recording)")
         return {"kind": "replay", "file": rest[0]}
-    if rest:
+    extra: dict[str, Any] = {}
+    if kind == "gamepad" and rest:  # gamepad evdev [DEVICE]: a pad on this host
+        if rest[0] != "evdev" or len(rest) > 2:
+            raise BadInput("--operator gamepad: expected nothing (the pad in the --web page) or 'evdev [DEVICE]'")
+        extra = {"input": "evdev", "device": rest[1] if len(rest) == 2 else ""}
+    elif rest:
         raise BadInput(f"--operator {kind}: takes no further value, got {' '.join(rest)!r}")
     if scenario_operator and scenario_operator.get("kind") == kind:
-        return dict(scenario_operator)
-    return {"kind": kind}
+        return {**scenario_operator, **extra}
+    return {"kind": kind, **extra}
 
 
 def make_operator_source(config: dict[str, Any], environment: Environment, seed: int) -> Any:

@@ -1,4 +1,4 @@
-"""``swarmgcs view``: the 3-D view (and WebXR input) in the browser.
+"""``swarmgcs view``: the 3-D view (and WebXR or gamepad input) in the browser.
 
     swarmgcs view --embedded 16 --autostart                  # 16 F450s, swarm started
     swarmgcs view --scenario scenarios/canyon.toml --embedded 16 --autostart
@@ -40,14 +40,14 @@ from apps.live import (
     vehicle_spec,
 )
 
-OPERATORS = ("webxr", "none", "hold", "canyon", "openvr")
+OPERATORS = ("webxr", "gamepad", "none", "hold", "canyon", "openvr")
 QUIT_TIMEOUT_S = 10.0  # as the console's (gcs.console.port_config.GcsPortConfig.quit_timeout_s)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_fleet_arguments(parser)  # --embedded/--connect, --model, --scenario, ... (apps/live.py)
     parser.add_argument("--operator", choices=OPERATORS, default="webxr",
-                        help="who steers (default webxr: the page's XR controllers)")
+                        help="who steers (default webxr: the page's XR controllers; gamepad: a pad in the page)")
     parser.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="needed to bind beyond loopback; control then needs the printed token")

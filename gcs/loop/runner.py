@@ -10,6 +10,7 @@ starves a vehicle's offboard watchdog.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import time
 from collections.abc import AsyncIterator, Callable
@@ -22,10 +23,11 @@ from gcs import swarm
 from gcs.link import Fleet, Link, LinkEvent
 from gcs.link.fleet import FleetTable
 from gcs.loop._tick_kernel import select_rows
+from gcs.loop.aids import live_figures, mean_push_ned, pulled_toward_solid
 from gcs.loop.preflight import PreflightReport
 from gcs.loop.tick import TickInput, TickOutput, compute_tick_fused, initial_heading
 from gcs.loop.tick_costs import TickCosts
-from gcs.loop.ticklog import TickLog
+from gcs.loop.ticklog import TickLog, tuning_changes
 from gcs.loop.waves import WaveProgress
 from gcs.safety import SafetyConfig
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
@@ -54,7 +56,7 @@ class LoopConfig:
 class LoopEvent:
     t_s: float
     sysid: int
-    kind: str  # "left_swarm" | "joined_swarm" | "excluded" | "included" | "source_failed" | "tick_failed"
+    kind: str  # "left_swarm" | "joined_swarm" | "excluded" | "included" | "source_failed" | "tick_failed" | "tuning"
     detail: str = ""
 
 
@@ -81,6 +83,15 @@ class LoopSnapshot:
     autonomy_share: float = math.nan  # mean |d_i| / (|d_i| + |alpha u_i|) over members (1: no influence)
     excluded: tuple[int, ...] = ()  # sysids the operator took out of the swarm (``SwarmLoop.exclude``)
     preflight: PreflightReport | None = None  # per-vehicle failsafe verdicts (gcs.loop.preflight)
+    # the operator's aids (gcs.loop.aids): the mean push alpha*u over members as applied (units
+    # of d_i), and the sysids of members near a wall's solid part whose push points into it
+    push_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pulled_toward_solid: tuple[int, ...] = ()
+    # this tick's autonomy figures of the science (gcs.loop.aids.live_figures), None until the
+    # tick carries them or while no hand influences the swarm
+    turn_agreement: float | None = None
+    intrusion_median: float | None = None
+    bound_bind_fraction: float | None = None
     waves: WaveProgress | None = None  # the last land/RTL-in-waves action's progress (gcs.loop.waves)
 
 
@@ -134,6 +145,16 @@ class SwarmLoop:
     @property
     def excluded(self) -> frozenset[int]:
         return frozenset(self._excluded)
+
+    def set_tuning(self, tuning: Tuning) -> None:
+        """Use ``tuning`` from the next tick on. A change is a ``tuning`` loop event naming every
+        influence key that moved (``{"key": [old, new]}``), so the tick log (``ticks.jsonl``)
+        says which tick it was made before; each tick's line carries the tuning it used."""
+        changes = tuning_changes(self.tuning, tuning)
+        self.tuning = tuning
+        if changes:
+            self._pending_loop_events.append(LoopEvent(self.link.clock.now(), 0, "tuning",
+                                                       json.dumps(changes, separators=(",", ":"))))
 
     def exclude(self, sysids: list[int]) -> None:
         """The operator takes these vehicles out of the swarm until ``include``: from the next tick
@@ -318,6 +339,14 @@ class SwarmLoop:
         link_events, self._event_cursor = link.events(self._event_cursor)
         loop_events, self._pending_loop_events = self._pending_loop_events, []
         head_out = out.heading_ned if out is not None else heading
+        push, toward, live = np.zeros(3), (), {}
+        if out is not None and pair is not None:
+            push = mean_push_ned(out.alpha_u_ned, members)
+            influenced = self.tuning.alpha > 0 and max(pair.left.active_weight, pair.right.active_weight) > 0
+            live = live_figures(out, members, influenced)
+            if self.environment.walls:
+                toward = tuple(sysids[pulled_toward_solid(fleet.pos_ned, out.alpha_u_ned, members,
+                                                          self.environment.walls)].tolist())
         compute_s = time.perf_counter() - wall0
         snap = LoopSnapshot(
             tick=self._tick, t_s=t_s, fleet=fleet, members=members, swarm_running=self.swarm_running,
@@ -329,6 +358,7 @@ class SwarmLoop:
             left=tuple(sysids[in_set & ~members].tolist()),
             events=tuple(link_events) + tuple(loop_events), tick_compute_s=compute_s,
             excluded=tuple(sorted(self._excluded)), preflight=self.preflight, waves=self.waves,
+            push_ned=push, pulled_toward_solid=toward, **live,
         )
         if self._log is not None:
             self._log.write(

@@ -12,8 +12,8 @@
   that allows the page's own scripts and sockets only.
 - **Files**: an asset is a file directly in the bundle's folder, never a dotfile, never a path
   that resolves elsewhere.
-- **Limits**: at most ``MAX_CLIENTS`` pages; at most ``MAX_XR_PER_S`` XR messages a second per
-  page (a token bucket; more are dropped and counted).
+- **Limits**: at most ``MAX_CLIENTS`` pages; at most ``MAX_CONTROL_PER_S`` control messages (xr,
+  gamepad) a second per page (a token bucket; more are dropped and counted).
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-__all__ = ["MAX_CLIENTS", "MAX_XR_PER_S", "AccessPolicy", "RateBucket", "asset_path", "is_loopback",
+__all__ = ["MAX_CLIENTS", "MAX_CONTROL_PER_S", "MAX_XR_PER_S", "AccessPolicy", "RateBucket", "asset_path", "is_loopback",
            "response_headers"]
 
 MAX_CLIENTS = 16
-MAX_XR_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120)
+MAX_CONTROL_PER_S = 240  # per page; more are dropped and counted (a headset sends 72-120 xr, a gamepad page 60)
+MAX_XR_PER_S = MAX_CONTROL_PER_S  # the name before the gamepad shared the bucket
 _CSP = ("default-src 'self'; connect-src 'self' ws: wss:; style-src 'self' 'unsafe-inline'; "
         "img-src 'self' data:")
 
@@ -47,11 +48,15 @@ def is_loopback(host: str) -> bool:
 class AccessPolicy:
     """The binding rule, the token and the origin check for one server."""
 
-    def __init__(self, host: str, *, allow_remote: bool = False, token: str | None = None) -> None:
+    def __init__(self, host: str, token: str | None = None, allow_remote: bool = False) -> None:
         if not is_loopback(host) and not allow_remote:
             raise ValueError(f"binding {host!r} (beyond loopback) needs allow_remote=True (swarmgcs view --allow-remote)")
         self.loopback = is_loopback(host)
         self.token = token if token is not None else (None if self.loopback else secrets.token_urlsafe(18))
+
+    @property
+    def control_needs_token(self) -> bool:
+        return self.token is not None
 
     def token_ok(self, token: Any) -> bool:
         return isinstance(token, str) and self.token is not None and hmac.compare_digest(token, self.token)
@@ -87,7 +92,7 @@ def asset_path(dist_dir: Path, name: str) -> Path | None:
 class RateBucket:
     """A token bucket of ``per_s`` tokens a second, ``per_s`` deep."""
 
-    def __init__(self, per_s: float = MAX_XR_PER_S) -> None:
+    def __init__(self, per_s: float = MAX_CONTROL_PER_S) -> None:
         self.per_s = float(per_s)
         self.level = self.per_s
         self.t = time.monotonic()

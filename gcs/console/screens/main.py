@@ -113,14 +113,15 @@ class ConsoleScreen(ActionKeys):
                 yield SwarmPanel(id="swarm")
                 yield TuningPanel(id="tuning")
                 yield InfluencePanel(id="influence")
-                yield Static("no actions yet: select a vehicle (j/k or a click) for its keys; the footer and ? "
-                             "(help) list them", id="actions")
+                yield Static("no actions yet: j/k or a click selects a vehicle; ? lists the keys", id="actions")
                 yield EventLog(id="log", max_lines=1000, wrap=False, markup=False)
         yield Footer(compact=True)
 
     def on_mount(self) -> None:
         self.query_one("#actions", Static).border_title = "actions"
         self.query_one("#log", RichLog).border_title = "events"
+        # a port without vehicles (the kinematic backend) has nothing to pre-flight
+        self.query_one(PreflightPanel).display = getattr(self.port, "flies_vehicles", True)
         self._show_tuning()
         if self.settings.keymap:
             self.log_line(f"keys: {len(self.settings.keymap)} remapped by {self.settings.keymap_file or 'a keymap'} "
@@ -204,9 +205,11 @@ class ConsoleScreen(ActionKeys):
         pair = source.last_pair if source is not None else None
         members = np.asarray(snap.members, dtype=bool)
         u = np.linalg.norm(snap.u_ned[members], axis=1) * snap.tuning.alpha if members.any() else np.zeros(1)
+        keyboard = self._keyboard() is not None
         self.query_one(InfluencePanel).update_from(
             source.kind if source is not None else "none", pair, np.asarray(summary.centroid_ned), float(u.mean()),
-            float(u.max()), self.active_hand if self._keyboard() is not None else None)
+            float(u.max()), self.active_hand if keyboard else None, push_ned=snap.push_ned,
+            toward_solid=len(snap.pulled_toward_solid), key_yaw_deg=self._operator_yaw_deg() if keyboard else None)
         f = snap.fleet
         unsafe = unsafe_agents(snap, env)
         styles = tuple("bold red" if unsafe[k] else "grey50" if not f.link_ok[k] else
@@ -215,7 +218,7 @@ class ConsoleScreen(ActionKeys):
         now = time.monotonic()
         if now - self._map_wall_s >= MAP_PERIOD_S:  # the map is the costliest panel to draw
             self._map_wall_s = now
-            self.query_one(MapPanel).show(MapLayers(f.pos_ned, heading, styles, pair, env))
+            self.query_one(MapPanel).show(MapLayers(f.pos_ned, heading, styles, pair, env, push_ned=snap.push_ned))
 
     def _show_tuning(self) -> None:
         self.query_one(TuningPanel).update_from(self.editor, self.applied_tick, self.pending, self.message)
@@ -276,7 +279,7 @@ class ConsoleScreen(ActionKeys):
         spec = self.editor.field
 
         def check(text: str) -> float:
-            value = parse_value(text, spec.label)
+            value = parse_value(text, spec.label, spec.choices)
             with_value(self.editor.settings, spec.key, value)  # raises InvalidValue (a ValueError)
             return value
 
@@ -287,9 +290,10 @@ class ConsoleScreen(ActionKeys):
                 return
             self._apply(self.editor.set(spec.key, value))
 
-        current = f"{field_value(self.editor.settings, spec.key):g}"
-        self.app.push_screen(ValuePrompt(f"{spec.label} ({spec.unit or 'no unit'}, {spec.minimum:g}..{spec.maximum:g})",
-                                         current, check), done)
+        current = spec.text(field_value(self.editor.settings, spec.key))
+        what = (", ".join(spec.choices) if spec.choices else
+                f"{spec.unit or 'no unit'}, {spec.minimum:g}..{spec.maximum:g}" + (", 0: off" if spec.optional else ""))
+        self.app.push_screen(ValuePrompt(f"{spec.label} ({what})", "" if current == "off" else current, check), done)
 
     # ------------------------------------------------------------------ pre-flight override
     def action_override_preflight(self) -> None:
@@ -312,6 +316,11 @@ class ConsoleScreen(ActionKeys):
             return source.source
         return None
 
+    def _operator_yaw_deg(self) -> float:
+        """The operator table's yaw (the keyboard hands' forward), 0 when the port has none."""
+        op = getattr(getattr(self.port, "config", None), "operator", None) or {}
+        return float(op.get("yaw_deg", 0.0))
+
     def _need_keyboard(self) -> object | None:
         kb = self._keyboard()
         if kb is None:
@@ -320,37 +329,50 @@ class ConsoleScreen(ActionKeys):
             self._show_tuning()
         return kb
 
+    def _hand(self, verb: str, hand: str, **kwargs: int) -> bool:
+        """Call the keyboard source's ``verb`` on ``hand`` and write the key to the operator log
+        (``kind: hand``: the keys side file of a flight, beside the samples in inputs.jsonl)."""
+        kb = self._need_keyboard()
+        if kb is None:
+            return False
+        getattr(kb, verb)(hand, **kwargs)
+        snap = self.port.latest()
+        self.oplog.write("hand", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb=verb,
+                         hand=hand, **kwargs)
+        return True
+
     def action_hand_select(self) -> None:
         if self._need_keyboard() is not None:
             self.active_hand = "right" if self.active_hand == "left" else "left"
+            snap = self.port.latest()
+            self.oplog.write("hand", t_s=snap.t_s if snap else None, tick=snap.tick if snap else None, verb="select",
+                             hand=self.active_hand)
             self.log_line(f"active hand: {self.active_hand}")
 
     def action_hand_move(self, forward: int, right: int, up: int) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.move(self.active_hand, forward=forward, right=right, up=up)  # type: ignore[attr-defined]
+        self._hand("move", self.active_hand, forward=forward, right=right, up=up)
 
     def action_hand_rotate(self, yaw: int, pitch: int) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.rotate(self.active_hand, yaw=yaw, pitch=pitch)  # type: ignore[attr-defined]
+        self._hand("rotate", self.active_hand, yaw=yaw, pitch=pitch)
 
     def action_hand_engage(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.toggle(self.active_hand)  # type: ignore[attr-defined]
-            self.log_line(f"{self.active_hand} hand: engage toggled")
+        if self._hand("toggle", self.active_hand):
+            self.log_line(f"{self.active_hand} hand: {self._clutch_word(self.active_hand)}")
 
     def action_hand_engage_both(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.toggle("both")  # type: ignore[attr-defined]
-            self.log_line("both hands: engage toggled")
+        if self._hand("toggle", "both"):
+            self.log_line(f"left hand: {self._clutch_word('left')}, right hand: {self._clutch_word('right')}")
+
+    def _clutch_word(self, hand: str) -> str:
+        """What the clutch now is ('engaged (fading in)' / 'free (fading out)'), as the keyboard holds it."""
+        kb = self._keyboard()
+        state = getattr(kb, "hand_state", None)
+        if state is None:
+            return "engage toggled"
+        return "engaged (fading in)" if state(hand)[2] else "free (fading out)"
 
     def action_hand_reset(self) -> None:
-        kb = self._need_keyboard()
-        if kb is not None:
-            kb.reset("both")  # type: ignore[attr-defined]
+        self._hand("reset", "both")
 
     # ------------------------------------------------------------------ map, grid, help
     def action_zoom(self, delta: int) -> None:
@@ -368,6 +390,14 @@ class ConsoleScreen(ActionKeys):
         snap = self.port.latest()
         if snap is not None:
             grid.update_rows(fleet_rows(snap, self.port.environment))
+
+    def action_screenshot(self) -> None:
+        """An SVG of the screen as it is, into the run directory (Textual's own screenshot)."""
+        snap = self.port.latest()
+        name = f"console-t{snap.t_s:07.1f}.svg" if snap is not None else "console.svg"
+        where = self.port.run_dir if self.port.run_dir is not None else None
+        path = self.app.save_screenshot(name, str(where) if where is not None else None)
+        self.log_line(f"screenshot: {path}")
 
     def action_help(self) -> None:
         self.app.push_screen(HelpScreen(getattr(self.app, "keymap", {})))

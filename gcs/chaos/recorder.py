@@ -10,6 +10,7 @@ import numpy as np
 
 from gcs.chaos.rig import FaultOutcome
 from gcs.chaos.wire import PositionTapFactory
+from gcs.clock import clock_timeout
 from gcs.link.enums import MavLandedState
 from gcs.loop import Gcs, LoopSnapshot
 from gcs.types import Environment
@@ -103,18 +104,35 @@ class Recorder:
 
 
 async def settle(gcs: Gcs, timeout_s: float = 3.0) -> None:
-    """Give every vehicle up to ``timeout_s`` (simulated) to be heard again: under heavy loss a
-    vehicle may read as lost for a moment; "unaccounted" means it did not come back."""
+    """Give every vehicle up to ``timeout_s`` (simulated) to be heard again and, if it is in
+    OFFBOARD, to be back in the swarm: under heavy loss a vehicle may read as lost for a moment,
+    and it rejoins at the loop's next tick after it is heard (membership also wants it streaming).
+    "unaccounted" means it was not heard again; "not_safe" that it was heard but never rejoined."""
     lost_after = gcs.link.config.lost_after_s
     for s in (int(x) for x in gcs.fleet().sysid):
         await gcs.link.wait_for_state(s, lambda r: gcs.clock.now() - r.last_heartbeat_s < lost_after, timeout_s)
+    heard_s = gcs.clock.now()
+
+    async def rejoined() -> None:
+        async for snap in gcs.snapshots():
+            f = snap.fleet
+            if snap.t_s > heard_s and not np.any(f.link_ok & f.in_offboard & ~snap.members):
+                return
+    if gcs.snapshot() is None:
+        return  # no swarm running: nothing to rejoin
+    try:
+        await clock_timeout(gcs.clock, rejoined(), timeout_s)
+    except TimeoutError:
+        pass  # classify says which vehicle did not rejoin
 
 
 def classify(gcs: Gcs, ignore: set[int] | None = None) -> dict[str, list[int]]:
-    """Each vehicle's state now: flying (with the swarm), safe, unaccounted or not_safe."""
+    """Each vehicle's state at the loop's last tick (the fleet and the swarm's members of one
+    snapshot; the fleet now when no swarm runs): flying (with the swarm), safe, unaccounted or
+    not_safe."""
     ignore = ignore or set()
     snap = gcs.snapshot()
-    f = gcs.fleet()
+    f = snap.fleet if snap is not None else gcs.fleet()
     members = set()
     if snap is not None:
         members = {int(s) for s, m in zip(snap.fleet.sysid, snap.members, strict=True) if m}

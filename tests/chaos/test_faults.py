@@ -1,9 +1,8 @@
 """The CI part of the fault suite (the rest runs behind ``swarmgcs chaos``; figures in
 docs/reliability.md). Vehicles in worker processes, in lockstep with one GCS in this process (or
 a child process for the GCS-kill fault): every fault's figures are on simulated time, whatever
-the box's load. The process, operator and delay faults fly four JSBSim F450s (the design card's
-vehicle) under a 3x ceiling; the loss, duplicate and hostile-telemetry faults the point model
-under 4x. Each test reads the runner's outcome and asserts on its figures; the runner itself
+the box's load. Every fault flies four JSBSim F450s (the design card's vehicle) under a 3x
+ceiling (the hostile-telemetry fault's fourth vehicle is the scripted peer that lies). Each test reads the runner's outcome and asserts on its figures; the runner itself
 never asserts.
 """
 
@@ -41,8 +40,8 @@ async def test_thirty_percent_packet_loss_both_ways() -> None:
     """30 % loss each way while the swarm flies (seeded per vehicle and direction, so the k-th
     datagram to or from each vehicle has the same fate in every run; bring-up and landing on a
     clean wire). Members are counted over simulated time."""
-    o = await run_fault("loss_30", Rig(n=6, fly_s=15.0, seed=11))
-    _check_common(o, 6)
+    o = await run_fault("loss_30", Rig(n=4, fly_s=15.0, seed=11, **F450))
+    _check_common(o, 4)
     # a vehicle may drop out of OFFBOARD into hold (safe, counted above) when a starved GCS process and
     # 30 % loss together leave a 1 s gap in its setpoints; on a busy 2-core box that happens
     assert o.extra["member_share"] > 0.8, _why(o)
@@ -101,7 +100,7 @@ async def test_vr_dropout_fades_the_influence_out_and_back_without_a_jump() -> N
 
 
 async def test_vehicle_reporting_nan_or_absurd_telemetry_is_excluded_and_reported() -> None:
-    o = await run_fault("bad_telemetry", Rig(n=4))
+    o = await run_fault("bad_telemetry", Rig(n=4, **F450))
     _check_common(o, 3)
     assert o.extra["member_ticks_while_bad"] == {"nan": 0, "inf": 0, "absurd": 0}, _why(o)
     assert o.extra["bad_setpoint_ticks"] == 0 and o.extra["hostile_setpoints_finite"], _why(o)
@@ -112,7 +111,7 @@ async def test_vehicle_reporting_nan_or_absurd_telemetry_is_excluded_and_reporte
 
 
 async def test_duplicated_and_reordered_packets_do_not_stop_the_swarm() -> None:
-    o = await run_fault("dup_reorder", Rig(n=4, fly_s=10.0))
+    o = await run_fault("dup_reorder", Rig(n=4, fly_s=10.0, **F450))
     _check_common(o, 4)
     assert o.extra["duplicated"] > 100 and o.extra["reordered"] > 100, _why(o)
     assert o.extra["offboard_lost"] == 0 and o.ok, _why(o)

@@ -60,12 +60,17 @@ class Discovery:
         new_peer = peer is None
         if peer is None:
             peer = rec.links[key] = PeerLink(ep, addr, codec)
+        # a sender becomes alive when it is new or heard again after lost_after_s of silence: only
+        # then can two senders on one role be alive at once (a second sender that appeared while
+        # the first was silent is caught when the first is heard again)
+        revived = new_peer or now - peer.last_heard_s >= core.config.lost_after_s
         peer.stats.update(hdr.seq, now)
         rec.signed = msg._signed
         peer.last_heard_s = now
         rec.last_heard_s = now
         if new_peer:
             rec.primary_peer = rec.primary(now, core.config.lost_after_s)
+        if revived and len(rec.links) > 1:
             self._check_duplicate_peers(rec, now)
         if core.tlog is not None:
             core.tlog.write(sysid, tlog_time_us(now), bytes(msg.get_msgbuf()))

@@ -149,6 +149,30 @@ async def test_duplicate_sysid_is_flagged_and_never_commanded() -> None:
             b.close()
 
 
+async def test_a_second_sender_that_appeared_while_the_first_was_silent_is_flagged_when_both_are_heard() -> None:
+    """The duplicate check ran only on a new sender's first datagram: a second sender that appeared
+    while the vehicle's own link was silent (or whose first datagram was read before the vehicle's,
+    after a starved poll) was never flagged once both were heard. Now a sender heard again after
+    ``lost_after_s`` of silence is checked too."""
+    async with Link(config(lost_after_s=1.5), clock=RealClock(FAST), reference=REF) as link:
+        a = await peer(link, 5)
+        b = None
+        try:
+            await link.wait_for_vehicles(sysids=[5], timeout_s=5.0)
+            a.silent = True
+            assert await _wait_for(lambda: any(e.kind == EventKind.LOST for e in link.events()[0]), 5.0)
+            b = await peer(link, 5, seq_start=100)
+            assert await link.wait_for_state(5, lambda r: len(r.links) == 2, timeout_s=4.0)
+            assert not link.record(5).duplicate  # one sender alive: nothing to flag yet
+            a.silent = False
+            assert await link.wait_for_state(5, lambda r: r.duplicate, timeout_s=4.0)
+            assert link.fleet().duplicate.tolist() == [True]
+        finally:
+            a.close()
+            if b is not None:
+                b.close()
+
+
 async def test_offboard_stream_rate_and_frame() -> None:
     # at real time, not FAST: the rate is checked on wall-clock sends, and the timer keeps it
     # only while it wakes within half its grain (6.25 ms here, 1.6 ms at 4x: a loaded box missed that)

@@ -26,9 +26,15 @@ $(WEB_STAMP): web/package.json web/package-lock.json web/build.mjs $(wildcard we
 demo: $(STAMP) $(WEB_STAMP)
 	$(BIN)/swarmgcs demo
 
+# two pytest workers, a test file each at a time (a file's module fixtures stay in one process);
+# the port blocks and PX4's own ports are held by file locks across processes (tests/conftest.py).
+# Most of the suite waits on vehicles and lockstep clocks rather than the CPU: on 2 cores with a
+# CPU hog on one, 14 min in one process, 9 min 51 s in two (docs/reliability.md, "The suite").
+# PYTEST_WORKERS=0 runs it in one process.
+PYTEST_WORKERS ?= 2
 test: $(STAMP) $(WEB_STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

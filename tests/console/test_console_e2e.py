@@ -44,8 +44,11 @@ def _args(tmp_path: Path, offset: int, *extra: str) -> argparse.Namespace:
 async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port_offset: int) -> None:
     cfg, settings, run_dir = cli.build(_args(tmp_path, port_offset))
     # PX4 disarms an armed vehicle that does not take off within COM_DISARM_PRFLT (10 s, sim time);
-    # on a busy CI box the key presses may be slower than that at this speed factor
-    cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", 20.0),))
+    # the key presses between the arm's result and the take-off are on wall time: 20 s at 3x (6.7 s
+    # of wall time) was too short at load 12 (all three disarmed, take-off DENIED, 2026-12-25). This
+    # test is about the console's flow, so the timeout is off (a negative value, as on PX4); the
+    # auto-disarm itself is tested in tests/vehicles/test_commander.py
+    cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", -1.0),))
     port = ProcessPort(cfg)  # what the CLI runs by default (--loop-in process)
     port.start()
     try:

@@ -2,6 +2,7 @@
 
     swarmgcs soak [--sim-hours H] --out DIR [--count 16] [--model point|f450]
                   [--speed-factor K] [--hour-s S] [--no-kill]
+                  [--tlog-segment-mb MB [--tlog-budget-mb MB]]
 
 Flies the vehicles in lockstep through the console's port, headless (gcs/chaos/soak.py: milling,
 the pulse operator cycling, the last vehicle killed and restarted once an hour), and writes
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.chaos.soak import SoakConfig, run_soak, table
+from gcs.loop.link_options import add_tlog_arguments, tlog_options
 
 GROWTH_PER_HOUR = 0.05  # the target: < 5 % growth per simulated hour after the first
 
@@ -36,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hour-s", type=float, default=3600.0,
                         help="simulated seconds per report row (default 3600: one row an hour)")
     parser.add_argument("--no-kill", action="store_true", help="do not kill and restart a vehicle each row")
+    add_tlog_arguments(parser)
 
 
 def verdict(report: dict[str, Any]) -> list[str]:
@@ -60,8 +63,14 @@ def run(args: argparse.Namespace) -> int:
         print("swarmgcs soak: --sim-hours must be > 0, --count 2..48, --speed-factor 0.1..100, --hour-s >= 10",
               file=sys.stderr)
         return 2
+    try:
+        segment_mb, budget_mb = tlog_options(args)
+    except ValueError as exc:
+        print(f"swarmgcs soak: {exc}", file=sys.stderr)
+        return 2
     cfg = SoakConfig(sim_hours=args.sim_hours, hour_s=args.hour_s, n=args.count, model=args.model,
-                     speed_factor=args.speed_factor, kill=not args.no_kill)
+                     speed_factor=args.speed_factor, kill=not args.no_kill, tlog_segment_mb=segment_mb,
+                     tlog_budget_mb=budget_mb)
     report = asyncio.run(run_soak(cfg, args.out))
     print(table(report["hours"]))
     misses = verdict(report)

@@ -38,6 +38,7 @@ from gcs.chaos.rig import ALT_M, PARAMS, Rig, chaos_environment, fixed_lockstep_
 from gcs.console.port import GcsPort
 from gcs.console.port_api import PortStatus
 from gcs.console.port_config import GcsPortConfig, SourceTap
+from gcs.link.config import LinkOptions
 from gcs.types import ControllerPair, SwarmView, Tuning
 from px4_contract.port_blocks import acquire_port_block
 from vr_input.scripted import AXES, Pulse, PulseOperator
@@ -62,6 +63,9 @@ class SoakConfig:
     kill: bool = True  # kill and restart the last vehicle once per row, at the row's middle
     refresh_wall_s: float = 0.1  # the headless console's refresh
     offset: int | None = None  # port offset; None: a port block held for the run
+    # the tlogs' segments and disk budget (gcs/link/tlog.py; None: one file per vehicle, kept whole)
+    tlog_segment_mb: float | None = None
+    tlog_budget_mb: float | None = None
 
     @property
     def rows(self) -> int:
@@ -80,6 +84,7 @@ class SoakRow:
     latency_ms_p99: float
     tlog_mb: float
     ticks_mb: float = 0.0  # the tick log (ticks.jsonl) so far
+    tlog_segments_deleted: int = 0  # so far, under the tlog budget
     sim_s: float = 0.0  # simulated seconds the period covered
     wall_s: float = 0.0
     killed: bool = False  # the last vehicle was killed and restarted in this period
@@ -158,7 +163,8 @@ class _Soak:
         self.cfg = cfg
         self.out_dir = out_dir
         self.offset = offset
-        self.rig = Rig(n=cfg.n, model=cfg.model, speed_factor=cfg.speed_factor, offset=offset)
+        self.rig = Rig(n=cfg.n, model=cfg.model, speed_factor=cfg.speed_factor, offset=offset,
+                       link=LinkOptions(tlog_segment_mb=cfg.tlog_segment_mb, tlog_budget_mb=cfg.tlog_budget_mb))
         self.address = fixed_lockstep_address(offset)
         self.workers: list[ChildProcess] = workers_for(self.rig, offset, lockstep=self.address)
         self.victim = cfg.n
@@ -258,9 +264,14 @@ class _Soak:
             lost_ticks=max(0, expected - ticks), unaccounted=unaccounted,
             latency_ms_p99=round(float(np.percentile(walls, 99)) * 1e3, 2) if walls.size else math.nan,
             tlog_mb=round(_dir_mb(self.out_dir / "tlogs"), 2), ticks_mb=round(_file_mb(self.out_dir / "ticks.jsonl"), 2),
+            tlog_segments_deleted=self._tlog_segments_deleted(),
             sim_s=round(sim_s, 1),
             wall_s=round(time.monotonic() - period.wall0, 1), killed=killed, rejoined=rejoined,
             lost_events=period.lost_events, offboard_lost=period.offboard_lost)
+
+    def _tlog_segments_deleted(self) -> int:
+        tlog = self.port.gcs.link.tlog  # type: ignore[union-attr]
+        return tlog.segments_deleted if tlog is not None else 0
 
     def _period(self) -> _Period:
         snap = self.port.latest()

@@ -9,6 +9,7 @@ docs/link.md "Beside a ground station".
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +46,10 @@ class LinkConfig:
     in_progress_timeout_s: float = 5.0
     signing: SigningConfig | None = None
     tlog_dir: Path | None = None
+    # each vehicle's tlog closed and numbered every this many MB, and the oldest closed segments
+    # deleted while all of them exceed the budget (gcs/link/tlog.py); None: one file, kept whole
+    tlog_segment_mb: float | None = None
+    tlog_budget_mb: float | None = None
     # requested on discovery with SET_MESSAGE_INTERVAL (message id -> Hz). HEARTBEAT faster than
     # PX4's 1 Hz so that one lost heartbeat under packet loss does not read as a lost vehicle
     message_rates_hz: tuple[tuple[int, float], ...] = ((int(MsgId.HEARTBEAT), 4.0),
@@ -63,6 +68,12 @@ class LinkConfig:
                              f"got {self.system_id}/{self.component_id}")
         if self.component_id == 1:
             raise ValueError("LinkConfig.component_id 1 is the autopilot's (MAV_COMP_ID_AUTOPILOT1)")
+        for name in ("tlog_segment_mb", "tlog_budget_mb"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"LinkConfig.{name} must be a finite number of MB > 0, got {v!r}")
+        if self.tlog_budget_mb is not None and self.tlog_segment_mb is None:
+            raise ValueError("LinkConfig.tlog_budget_mb needs tlog_segment_mb (only closed segments are deleted)")
 
     def bind_ports(self) -> list[tuple[int, PortRole]]:
         ports = [(p + self.port_offset, PortRole.API) for p in self.api_ports]
@@ -74,12 +85,16 @@ class LinkConfig:
 @dataclass(frozen=True, slots=True)
 class LinkOptions:
     """What an operator chooses about the link on a command line (``--gcs-link``, ``--mav-sysid``,
-    ``--mav-compid``); ``config_kwargs()`` are the matching ``LinkConfig`` fields."""
+    ``--mav-compid``, ``--tlog-segment-mb``, ``--tlog-budget-mb``); ``config_kwargs()`` are the
+    matching ``LinkConfig`` fields."""
 
     gcs_link: bool = False
     system_id: int = DEFAULT_SYSTEM_ID
     component_id: int = DEFAULT_COMPONENT_ID
+    tlog_segment_mb: float | None = None
+    tlog_budget_mb: float | None = None
 
     def config_kwargs(self) -> dict[str, object]:
         return {"gcs_port": GCS_REMOTE if self.gcs_link else None, "system_id": self.system_id,
-                "component_id": self.component_id}
+                "component_id": self.component_id, "tlog_segment_mb": self.tlog_segment_mb,
+                "tlog_budget_mb": self.tlog_budget_mb}

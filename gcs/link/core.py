@@ -55,7 +55,11 @@ class LinkCore:
         self.vehicles: dict[int, VehicleRecord] = {}
         self.table = FleetTable()  # the records' arrays, one row per sysid (what a Fleet is built from)
         self.events = EventLog(clock)
-        self.tlog = TlogWriter(config.tlog_dir) if config.tlog_dir is not None else None
+        self.tlog = None
+        if config.tlog_dir is not None:
+            mb = lambda v: None if v is None else int(v * 1e6)  # noqa: E731
+            self.tlog = TlogWriter(config.tlog_dir, segment_bytes=mb(config.tlog_segment_mb),
+                                   budget_bytes=mb(config.tlog_budget_mb))
         self.lost: set[int] = set()  # sysids whose HEARTBEAT stopped (until one arrives)
         self.expectations: dict[tuple[int, int], list[Inbox]] = {}
         # called when something starts waiting for a reply (``Link.poll``: read on readiness again)

@@ -50,6 +50,7 @@ from gcs.link.housekeeping import Housekeeping
 from gcs.link.offboard import Offboard
 from gcs.link.params import Params
 from gcs.link.sockets import PeerKey, Sockets
+from gcs.link.tlog import TlogWriter
 from gcs.link.transport import EndpointFactory, open_udp_endpoint
 from px4_contract import FlightMode, ParamType
 
@@ -120,6 +121,11 @@ class Link:
     @property
     def ports(self) -> list[int]:
         return self.sockets.ports
+
+    @property
+    def tlog(self) -> TlogWriter | None:
+        """The tlog writer (None without ``tlog_dir``): its sizes and segment counts."""
+        return self.core.tlog
 
     # ------------------------------------------------------------------ reading
     @property

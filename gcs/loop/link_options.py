@@ -1,14 +1,16 @@
 """The link's command-line options, shared by every command that builds a ``LinkConfig``
-(``console``, ``view``, ``run --backend sitl``, ``chaos``): ``--gcs-link`` and the MAVLink
-identity ``--mav-sysid`` / ``--mav-compid``."""
+(``console``, ``view``, ``run --backend sitl``, ``chaos``): ``--gcs-link``, the MAVLink
+identity ``--mav-sysid`` / ``--mav-compid`` and the tlogs' ``--tlog-segment-mb`` /
+``--tlog-budget-mb``."""
 
 from __future__ import annotations
 
 import argparse
+import math
 
 from gcs.link.config import DEFAULT_COMPONENT_ID, DEFAULT_SYSTEM_ID, LinkOptions
 
-__all__ = ["LinkOptions", "add_link_arguments", "link_options"]
+__all__ = ["LinkOptions", "add_link_arguments", "add_tlog_arguments", "link_options", "tlog_options"]
 
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,6 +22,27 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
                        help=f"our MAVLink system id (default {DEFAULT_SYSTEM_ID}; QGroundControl is 255)")
     group.add_argument("--mav-compid", type=int, default=DEFAULT_COMPONENT_ID, metavar="ID",
                        help=f"our MAVLink component id (default {DEFAULT_COMPONENT_ID}, MAV_COMP_ID_MISSIONPLANNER)")
+    add_tlog_arguments(group)
+
+
+def add_tlog_arguments(group: argparse._ActionsContainer) -> None:
+    group.add_argument("--tlog-segment-mb", type=float, default=None, metavar="MB",
+                       help="close each vehicle's tlog at this size and go on in a new one (sysid_001.0001.tlog, "
+                            "... then sysid_001.tlog, the one being written); default: one file per vehicle")
+    group.add_argument("--tlog-budget-mb", type=float, default=None, metavar="MB",
+                       help="with --tlog-segment-mb: delete the oldest closed segments while all tlogs together "
+                            "exceed this; default: delete nothing")
+
+
+def tlog_options(args: argparse.Namespace) -> tuple[float | None, float | None]:
+    """``--tlog-segment-mb`` and ``--tlog-budget-mb``; ValueError (one line naming the flag)."""
+    segment, budget = args.tlog_segment_mb, args.tlog_budget_mb
+    for flag, v in (("--tlog-segment-mb", segment), ("--tlog-budget-mb", budget)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{flag}: expected a number of MB > 0, got {v}")
+    if budget is not None and segment is None:
+        raise ValueError("--tlog-budget-mb needs --tlog-segment-mb (only closed segments are deleted)")
+    return segment, budget
 
 
 def link_options(args: argparse.Namespace) -> LinkOptions:
@@ -28,4 +51,6 @@ def link_options(args: argparse.Namespace) -> LinkOptions:
         raise ValueError(f"--mav-sysid: expected 1..255, got {args.mav_sysid}")
     if not 2 <= args.mav_compid <= 255:
         raise ValueError(f"--mav-compid: expected 2..255 (0 is broadcast, 1 the autopilot), got {args.mav_compid}")
-    return LinkOptions(gcs_link=bool(args.gcs_link), system_id=args.mav_sysid, component_id=args.mav_compid)
+    segment, budget = tlog_options(args)
+    return LinkOptions(gcs_link=bool(args.gcs_link), system_id=args.mav_sysid, component_id=args.mav_compid,
+                       tlog_segment_mb=segment, tlog_budget_mb=budget)

@@ -12,14 +12,18 @@ from pathlib import Path
 import pytest
 
 from apps.soak import verdict
+from gcs.chaos.logcheck import check_tlog
 from gcs.chaos.soak import COLUMNS, SoakConfig, run_soak, table
 
 pytestmark = pytest.mark.slow
 
 
 async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_offset: int) -> None:
+    # tlogs in 0.25 MB segments under a 3 MB budget: 16 vehicles write ~3 MB a simulated minute, so
+    # the budget deletes old segments from the second minute on (an all-day run's disk, bounded)
+    segment_mb, budget_mb = 0.25, 3.0
     cfg = SoakConfig(sim_hours=3 * 60 / 3600, hour_s=60.0, n=16, speed_factor=20.0, pulse_period_s=30.0,
-                     offset=port_offset)
+                     offset=port_offset, tlog_segment_mb=segment_mb, tlog_budget_mb=budget_mb)
     report = await run_soak(cfg, tmp_path)
     why = json.dumps(report, indent=1)
     assert not report["error"], why
@@ -35,8 +39,15 @@ async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_of
         assert r["killed"] and r["rejoined"] and r["lost_events"] >= 1 and r["unaccounted"] == 0, why
         assert r["open_fds"] > 0 and r["rss_mb"] > 0 and r["tlog_mb"] > 0 and r["latency_ms_p99"] > 0, why
         assert r["ticks_mb"] > 0, why
-    # the tlogs grow with the flight; descriptors do not grow with the kills
-    assert rows[0]["tlog_mb"] < rows[1]["tlog_mb"] < rows[2]["tlog_mb"], why
+    # the tlogs grow with the flight until the budget holds them: the closed segments within it,
+    # plus at most one open segment per vehicle; every file left is a whole tlog
+    assert 0 < rows[0]["tlog_mb"] < rows[1]["tlog_mb"], why
+    assert rows[2]["tlog_segments_deleted"] > rows[1]["tlog_segments_deleted"] >= 0, why
+    assert rows[2]["tlog_mb"] <= budget_mb + 16 * segment_mb + 0.01, why
+    tlogs = sorted((tmp_path / "tlogs").glob("*.tlog"))
+    assert any(p.name.count(".") == 2 for p in tlogs), [p.name for p in tlogs]  # numbered segments kept
+    assert all(check_tlog(p).intact for p in tlogs), [p.name for p in tlogs if not check_tlog(p).intact]
+    # descriptors do not grow with the kills
     assert rows[2]["open_fds"] <= rows[1]["open_fds"] + 2, why
     assert report["pulse_cycles"] >= 6 and report["land_accepted"] == 16, why
     assert verdict(report) == [], why
@@ -59,6 +70,7 @@ def test_the_verdict_names_what_missed() -> None:
     (["--sim-hours", "0"], "--sim-hours must be > 0"),
     (["--count", "1"], "--count 2..48"),
     (["--hour-s", "5"], "--hour-s >= 10"),
+    (["--tlog-budget-mb", "5"], "--tlog-budget-mb needs --tlog-segment-mb"),
 ])
 def test_bad_arguments_exit_2_in_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
     r = subprocess.run([sys.executable, "-m", "apps.cli", "soak", "--out", str(tmp_path / "soak"), *args],

@@ -1,7 +1,9 @@
-"""Frozen data for console tests: hand-built fleets and snapshots, and a fake LoopPort."""
+"""Frozen data for console tests: hand-built fleets and snapshots, a fake LoopPort, and the
+helpers the end-to-end tests share (bounded waits, confirmed actions, lockstep vehicles)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -10,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from gcs.console.port_api import ConsoleEvent, PortStatus
-from gcs.console.port_config import SourceTap
+from gcs.console.port_config import GcsPortConfig, SourceTap
 from gcs.link import Fleet
 from gcs.loop import ActionRow, GroupResult, LoopSnapshot
 from gcs.types import CouzinParams, Environment, Tuning, Wall
@@ -113,12 +115,37 @@ class FakePort:
         self.closed = True
 
 
-async def wait_for(pilot: Any, condition: Callable[[], bool], timeout_s: float = 10.0, what: str = "condition") -> None:
-    """Let the app run until ``condition()`` holds; fail after ``timeout_s`` (wall clock)."""
+def in_lockstep(cfg: GcsPortConfig, port_offset: int) -> GcsPortConfig:
+    """The console's embedded vehicles stepping on the GCS's lockstep clock (gcs.loop.lockstep), on
+    the last GCS-link port of the test's own port block (``gcs.chaos.rig.fixed_lockstep_address``):
+    offboard loss, take-off and landing are then on simulated time whatever the box's load, and
+    only the key presses are on wall time. On their own clocks at 2-3x, a starved loop at load 12
+    let all vehicles fall out of OFFBOARD before the swarm started (2026-12-25)."""
+    from gcs.chaos.rig import fixed_lockstep_address
+
+    assert cfg.vehicles is not None, "lockstep needs the console's own (embedded) vehicles"
+    address = fixed_lockstep_address(port_offset)
+    cfg.vehicles = dataclasses.replace(cfg.vehicles, lockstep=address)
+    cfg.lockstep = address
+    return cfg
+
+
+# A liveness bound, not a speed target: the console's loop runs in another thread or process,
+# which on a 2-core box at load 10-12 (make test's last minutes with a CPU hog) waits seconds for
+# the CPU; 10 s failed the e2e test's "sysid 2 out of the swarm" once there (2026-12-25). A broken
+# condition still fails, 30 s later.
+WAIT_S = 30.0
+
+
+async def wait_for(pilot: Any, condition: Callable[[], bool], timeout_s: float = WAIT_S, what: str = "condition",
+                   state: Callable[[], str] | None = None) -> None:
+    """Let the app run until ``condition()`` holds; fail after ``timeout_s`` (wall clock), saying
+    ``state()`` (what was seen instead) when given."""
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+            seen = f": {state()}" if state is not None else ""
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{seen}")
         await pilot.pause(0.05)
 
 

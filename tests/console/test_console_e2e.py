@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from console_fakes import confirmed_actions, wait_for
+from console_fakes import confirmed_actions, in_lockstep, wait_for
 
 from apps import console as cli
 from gcs.console import make_console
@@ -49,7 +49,7 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port
     # test is about the console's flow, so the timeout is off (a negative value, as on PX4); the
     # auto-disarm itself is tested in tests/vehicles/test_commander.py
     cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", -1.0),))
-    port = ProcessPort(cfg)  # what the CLI runs by default (--loop-in process)
+    port = ProcessPort(in_lockstep(cfg, port_offset))  # what the CLI runs by default (--loop-in process)
     port.start()
     try:
         app = make_console(port, settings, oplog_path=run_dir / "operator.jsonl")
@@ -58,7 +58,7 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port
             screen = app.screen
             await port.wait_ready(90.0)
             grid = screen.query_one(FleetGrid)
-            await wait_for(pilot, lambda: len(grid.rows_shown) == 3, timeout_s=20.0, what="3 rows")
+            await wait_for(pilot, lambda: len(grid.rows_shown) == 3, what="3 rows")
             await confirmed_actions(pilot, app, screen, (("ctrl+a", "arm_all", 20.0), ("ctrl+t", "takeoff_all", 60.0),
                                                          ("ctrl+s", "start_swarm", 30.0)))
             def members() -> bool:
@@ -79,10 +79,14 @@ async def test_embedded_point_vehicles_fly_from_the_console(tmp_path: Path, port
                            timeout_s=30.0, what="the swarm flying (mean speed > 1 m/s)")
             # sysid 2 leaves the swarm (through the loop's process) and rejoins it
             await pilot.press("j", "j", "i")
-            await wait_for(pilot, lambda: "leave" in screen.last_result, timeout_s=20.0, what="leave ACK")
+            await wait_for(pilot, lambda: "leave" in screen.last_result, what="leave ACK")
             assert screen.last_result["leave"].ok, screen.last_result["leave"].describe()
+            def seen() -> str:
+                snap = port.latest()
+                return (f"excluded {snap.excluded} members {snap.members.tolist()} offboard "
+                        f"{snap.fleet.in_offboard.tolist()} link_ok {snap.fleet.link_ok.tolist()} left {snap.left}")
             await wait_for(pilot, lambda: port.latest().excluded == (2,) and not port.latest().members[1]
-                           and bool(port.latest().members[[0, 2]].all()), what="sysid 2 out of the swarm")
+                           and bool(port.latest().members[[0, 2]].all()), what="sysid 2 out of the swarm", state=seen)
             # the grid shows it when the screen has drawn that snapshot (its own refresh, a moment later)
             await wait_for(pilot, lambda: "leave swarm ✓" in grid.notes[2].plain and "out" in grid.notes[2].plain,
                            what="grid note: leave swarm ✓, out")

@@ -44,8 +44,8 @@ async def test_keyboard_hands_in_the_real_console_steer_the_model(tmp_path: Path
         # right hand (normal north), engaged, 8 m ahead: every agent behind the plane, all pulled north
         await pilot.press("v", "g", *["w"] * 16)
         await wait_for(pilot, lambda: tap.last_pair is not None and tap.last_pair.right.weight == 1.0,
-                       timeout_s=20.0, what="the right hand engaged in the model")
-        await wait_for(pilot, lambda: float(port.latest().push_ned[0]) > 0.05, timeout_s=20.0,
+                       what="the right hand engaged in the model")
+        await wait_for(pilot, lambda: float(port.latest().push_ned[0]) > 0.05,
                        what="the model pushed north")
         await wait_for(pilot, lambda: "swarm pushed N" in str(app.screen.query_one("#influence").render()),
                        timeout_s=20.0, what="the influence panel saying so")

@@ -33,7 +33,7 @@ async def test_alpha_keys_change_the_tuning_the_loop_uses(tmp_path: Path, port_o
             assert port.latest().tuning.alpha == 5.0
             await pilot.press("equals_sign", "equals_sign", "plus")  # +0.1 +0.1 +1
             # the loop's own snapshot says which tuning it ticked with
-            await wait_for(pilot, lambda: abs(port.latest().tuning.alpha - 6.2) < 1e-9, timeout_s=10.0,
+            await wait_for(pilot, lambda: abs(port.latest().tuning.alpha - 6.2) < 1e-9,
                            what="the loop ticking with alpha 6.2")
             assert port.latest().tick > before
             screen = app.screen

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from apps import console as cli
-from console_fakes import confirmed_actions, wait_for
+from console_fakes import confirmed_actions, in_lockstep, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.console import make_console
@@ -69,7 +69,7 @@ async def test_canyon_two_groups_land_in_two_waves_and_a_duplicate_is_flagged(tm
     # on a loaded box the key presses between arm and take-off can take longer than that at 3x
     cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", -1.0),))
     assert settings.groups.names == ["south", "north"]
-    port = GcsPort(cfg)
+    port = GcsPort(in_lockstep(cfg, port_offset))
     port.start()
     rogue = RogueHeartbeats(5, 14540 + port_offset)
     try:
@@ -88,7 +88,7 @@ async def test_canyon_two_groups_land_in_two_waves_and_a_duplicate_is_flagged(tm
             # a second sender claims sysid 5: alarm, and the id leaves the swarm until resolved
             rogue.start()
             status = screen.query_one("#status")
-            await wait_for(pilot, lambda: "DUPLICATE sysid 5" in str(status.render()), timeout_s=20.0,
+            await wait_for(pilot, lambda: "DUPLICATE sysid 5" in str(status.render()),
                            what="duplicate alarm in the status line")
             log_text = lambda: "\n".join(str(line.text) for line in screen.query_one("#log").lines)  # noqa: E731
             assert any("duplicate" in line and "sysid 5" in line for line in log_text().splitlines())

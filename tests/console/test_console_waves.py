@@ -110,6 +110,10 @@ async def test_canyon_two_groups_land_in_two_waves_and_a_duplicate_is_flagged(tm
             await wait_for(pilot, lambda: "land_waves" in screen.last_result, timeout_s=150.0, what="waves landed")
             result = screen.last_result["land_waves"]
             assert result.ok, result.describe()
+            # the result comes through the port's result queue, the wave states with the loop's next
+            # snapshot: on the lockstep clock that snapshot can be a tick behind the result
+            await wait_for(pilot, lambda: port.latest().waves is not None and port.latest().waves.finished,
+                           what="the snapshot's waves finished", state=lambda: repr(port.latest().waves))
             progress = port.latest().waves
             assert progress is not None and [w.state for w in progress.waves] == [WaveState.DONE, WaveState.DONE]
             south, north = progress.waves

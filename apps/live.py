@@ -19,7 +19,7 @@ from typing import Any
 
 from gcs.frames import GeoPoint
 from gcs.loop import GcsConfig, LinkConfig
-from gcs.loop.link_options import LinkOptions, add_link_arguments, link_options
+from gcs.loop.link_options import LinkOptions, add_link_arguments, add_ticklog_arguments, link_options, ticklog_options
 from gcs.loop.preflight import PreflightPolicy
 from gcs.loop.runner import LoopConfig
 from gcs.loop.vehicles_proc import VehicleSpec
@@ -65,6 +65,14 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="random seed (default the scenario's, or 0)")
     parser.add_argument("--port-offset", type=int, default=0, help="add this to every MAVLink port (tests)")
     add_link_arguments(parser)
+    add_ticklog_arguments(parser.add_argument_group("tick log"))
+
+
+def _ticklog_options(args: argparse.Namespace) -> tuple[float | None, float | None]:
+    try:
+        return ticklog_options(args)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
 
 
 def _link_options(args: argparse.Namespace) -> LinkOptions:
@@ -82,7 +90,8 @@ def check_fleet_arguments(args: argparse.Namespace) -> None:
         raise BadInput(f"--embedded: expected 1..254 vehicles, got {args.embedded}")
     if not args.speed_factor > 0:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
-    _link_options(args)  # bad --mav-sysid/--mav-compid
+    _link_options(args)  # bad --mav-sysid/--mav-compid, tlog sizes
+    _ticklog_options(args)
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,7 +174,9 @@ def gcs_config(args: argparse.Namespace, seed: int, *, run_dir: Path | None = No
                       tlog_dir=run_dir / "tlogs" if run_dir is not None else None,
                       **_link_options(args).config_kwargs())  # type: ignore[arg-type]
     reference = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m) if embedded else None
-    loop = LoopConfig(log_path=run_dir / "ticks.jsonl" if run_dir is not None else None, seed=seed)
+    segment_mb, budget_mb = _ticklog_options(args)
+    loop = LoopConfig(log_path=run_dir / "ticks.jsonl" if run_dir is not None else None, seed=seed,
+                      log_segment_mb=segment_mb, log_budget_mb=budget_mb)
     return GcsConfig(link=link, loop=loop, reference=reference, speed_factor=args.speed_factor,
                      preflight=preflight or PreflightPolicy(), override_preflight=args.override_preflight)
 

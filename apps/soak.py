@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.chaos.soak import SoakConfig, run_soak, table
-from gcs.loop.link_options import add_tlog_arguments, tlog_options
+from gcs.loop.link_options import add_ticklog_arguments, add_tlog_arguments, ticklog_options, tlog_options
 
 GROWTH_PER_HOUR = 0.05  # the target: < 5 % growth per simulated hour after the first
 
@@ -39,6 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds per report row (default 3600: one row an hour)")
     parser.add_argument("--no-kill", action="store_true", help="do not kill and restart a vehicle each row")
     add_tlog_arguments(parser)
+    add_ticklog_arguments(parser)
 
 
 def verdict(report: dict[str, Any]) -> list[str]:
@@ -65,12 +66,13 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         segment_mb, budget_mb = tlog_options(args)
+        tick_segment_mb, tick_budget_mb = ticklog_options(args)
     except ValueError as exc:
         print(f"swarmgcs soak: {exc}", file=sys.stderr)
         return 2
     cfg = SoakConfig(sim_hours=args.sim_hours, hour_s=args.hour_s, n=args.count, model=args.model,
                      speed_factor=args.speed_factor, kill=not args.no_kill, tlog_segment_mb=segment_mb,
-                     tlog_budget_mb=budget_mb)
+                     tlog_budget_mb=budget_mb, ticklog_segment_mb=tick_segment_mb, ticklog_budget_mb=tick_budget_mb)
     report = asyncio.run(run_soak(cfg, args.out))
     print(table(report["hours"]))
     misses = verdict(report)

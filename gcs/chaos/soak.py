@@ -22,6 +22,7 @@ Nothing here asserts: tests/chaos/test_soak.py and the command read the rows.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 import logging
 import math
@@ -39,6 +40,7 @@ from gcs.console.port import GcsPort
 from gcs.console.port_api import PortStatus
 from gcs.console.port_config import GcsPortConfig, SourceTap
 from gcs.link.config import LinkOptions
+from gcs.loop.ticklog import tick_log_files
 from gcs.types import ControllerPair, SwarmView, Tuning
 from px4_contract.port_blocks import acquire_port_block
 from vr_input.scripted import AXES, Pulse, PulseOperator
@@ -66,6 +68,9 @@ class SoakConfig:
     # the tlogs' segments and disk budget (gcs/link/tlog.py; None: one file per vehicle, kept whole)
     tlog_segment_mb: float | None = None
     tlog_budget_mb: float | None = None
+    # the tick log's (gcs/loop/ticklog.py; None: one ticks.jsonl, kept whole)
+    ticklog_segment_mb: float | None = None
+    ticklog_budget_mb: float | None = None
 
     @property
     def rows(self) -> int:
@@ -83,8 +88,9 @@ class SoakRow:
     unaccounted: int
     latency_ms_p99: float
     tlog_mb: float
-    ticks_mb: float = 0.0  # the tick log (ticks.jsonl) so far
+    ticks_mb: float = 0.0  # the tick log (ticks.jsonl and its segments) on disk
     tlog_segments_deleted: int = 0  # so far, under the tlog budget
+    ticklog_segments_deleted: int = 0  # so far, under the tick log's budget
     sim_s: float = 0.0  # simulated seconds the period covered
     wall_s: float = 0.0
     killed: bool = False  # the last vehicle was killed and restarted in this period
@@ -172,6 +178,8 @@ class _Soak:
         self.notes: list[str] = []
         self.source = CyclingPulse(cfg.pulse_period_s)
         gcs = gcs_config(self.rig, offset, out_dir=out_dir)
+        gcs = dataclasses.replace(gcs, loop=dataclasses.replace(gcs.loop, log_segment_mb=cfg.ticklog_segment_mb,
+                                                                log_budget_mb=cfg.ticklog_budget_mb))
         self.port = GcsPort(GcsPortConfig(
             gcs=gcs, params=PARAMS, environment=chaos_environment(), tuning=SOAK_TUNING,
             source=SourceTap(self.source, "pulse"), vehicles=None, expect_vehicles=cfg.n, vehicles_timeout_s=120.0,
@@ -263,8 +271,10 @@ class _Soak:
             tick_hz=round(ticks / sim_s, 3) if sim_s > 0 else math.nan, late_ticks=loop.late_ticks - period.late0,
             lost_ticks=max(0, expected - ticks), unaccounted=unaccounted,
             latency_ms_p99=round(float(np.percentile(walls, 99)) * 1e3, 2) if walls.size else math.nan,
-            tlog_mb=round(_dir_mb(self.out_dir / "tlogs"), 2), ticks_mb=round(_file_mb(self.out_dir / "ticks.jsonl"), 2),
+            tlog_mb=round(_dir_mb(self.out_dir / "tlogs"), 2),
+            ticks_mb=round(sum(_file_mb(p) for p in tick_log_files(self.out_dir / "ticks.jsonl")), 2),
             tlog_segments_deleted=self._tlog_segments_deleted(),
+            ticklog_segments_deleted=self._ticklog_segments_deleted(),
             sim_s=round(sim_s, 1),
             wall_s=round(time.monotonic() - period.wall0, 1), killed=killed, rejoined=rejoined,
             lost_events=period.lost_events, offboard_lost=period.offboard_lost)
@@ -272,6 +282,10 @@ class _Soak:
     def _tlog_segments_deleted(self) -> int:
         tlog = self.port.gcs.link.tlog  # type: ignore[union-attr]
         return tlog.segments_deleted if tlog is not None else 0
+
+    def _ticklog_segments_deleted(self) -> int:
+        log = self.port.gcs.loop.tick_log  # type: ignore[union-attr]
+        return log.segments_deleted if log is not None else 0
 
     def _period(self) -> _Period:
         snap = self.port.latest()

@@ -21,6 +21,7 @@ from gcs.link.config import LinkConfig
 from gcs.link.events import EventKind, EventLog
 from gcs.link.fleet import FleetTable, PeerLink, VehicleRecord
 from gcs.link.tlog import TlogWriter
+from gcs.segments import mb_to_bytes
 
 __all__ = ["Inbox", "LinkCore"]
 
@@ -57,9 +58,8 @@ class LinkCore:
         self.events = EventLog(clock)
         self.tlog = None
         if config.tlog_dir is not None:
-            mb = lambda v: None if v is None else int(v * 1e6)  # noqa: E731
-            self.tlog = TlogWriter(config.tlog_dir, segment_bytes=mb(config.tlog_segment_mb),
-                                   budget_bytes=mb(config.tlog_budget_mb))
+            self.tlog = TlogWriter(config.tlog_dir, segment_bytes=mb_to_bytes(config.tlog_segment_mb),
+                                   budget_bytes=mb_to_bytes(config.tlog_budget_mb))
         self.lost: set[int] = set()  # sysids whose HEARTBEAT stopped (until one arrives)
         self.expectations: dict[tuple[int, int], list[Inbox]] = {}
         # called when something starts waiting for a reply (``Link.poll``: read on readiness again)

@@ -14,18 +14,17 @@ bounded; nothing is deleted without a budget.
 
 from __future__ import annotations
 
-import logging
 import re
 import struct
-from collections import deque
 from pathlib import Path
 from typing import BinaryIO
+
+from gcs.segments import SegmentStore, check_segment_budget
 
 __all__ = ["TlogWriter"]
 
 _TS = struct.Struct(">Q")
-_SEGMENT = re.compile(r"sysid_(\d{3})\.(\d{4,})\.tlog")
-log = logging.getLogger("gcs.link")
+_SEGMENT = re.compile(r"sysid_(?P<stream>\d{3})\.(?P<index>\d{4,})\.tlog")
 
 
 class TlogWriter:
@@ -37,29 +36,33 @@ class TlogWriter:
     (only with segments): after each rotation the oldest closed segments, of any vehicle, are
     deleted while the tlogs together exceed the budget; the files being written are never
     deleted, so a budget below (vehicles + 1) x segment keeps just the open files. Segments of an
-    earlier run in ``directory`` count toward the budget, oldest first by their time stamps.
+    earlier run in ``directory`` count toward the budget, oldest first by their time stamps
+    (gcs/segments.py).
     """
 
     def __init__(self, directory: Path, *, segment_bytes: int | None = None,
                  budget_bytes: int | None = None) -> None:
-        if segment_bytes is not None and segment_bytes <= 0:
-            raise ValueError(f"tlog segment size must be > 0 bytes, got {segment_bytes}")
-        if budget_bytes is not None and (segment_bytes is None or budget_bytes <= 0):
-            raise ValueError("a tlog budget needs a segment size and must be > 0 bytes")
+        check_segment_budget(segment_bytes, budget_bytes, "tlog")
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.segment_bytes = segment_bytes
         self.budget_bytes = budget_bytes
         self._files: dict[int, BinaryIO] = {}
         self._sizes: dict[int, int] = {}  # bytes in each open file
-        self._next_index: dict[int, int] = {}
-        self._closed: deque[tuple[Path, int]] = deque()  # closed segments, oldest first, with sizes
-        self._closed_bytes = 0
+        self._segments = SegmentStore(self.directory, _SEGMENT, budget_bytes, "tlog")
         self.frames_written = 0
-        self.segments_closed = 0
-        self.segments_deleted = 0
-        self.bytes_deleted = 0
-        self._adopt_earlier_segments()
+
+    @property
+    def segments_closed(self) -> int:
+        return self._segments.segments_closed
+
+    @property
+    def segments_deleted(self) -> int:
+        return self._segments.segments_deleted
+
+    @property
+    def bytes_deleted(self) -> int:
+        return self._segments.bytes_deleted
 
     def path_for(self, sysid: int) -> Path:
         """The file being written for ``sysid``."""
@@ -70,7 +73,7 @@ class TlogWriter:
 
     def total_bytes(self) -> int:
         """The closed segments kept plus the open files (buffered bytes included)."""
-        return self._closed_bytes + sum(self._sizes.values())
+        return self._segments.closed_bytes + sum(self._sizes.values())
 
     def write(self, sysid: int, t_unix_us: int, frame: bytes) -> None:
         f = self._files.get(sysid)
@@ -103,42 +106,7 @@ class TlogWriter:
     def _rotate(self, sysid: int) -> None:
         self._files.pop(sysid).close()
         size = self._sizes.pop(sysid)
-        index = self._next_index.get(sysid, 1)
-        self._next_index[sysid] = index + 1
-        segment = self.segment_path(sysid, index)
+        segment = self.segment_path(sysid, self._segments.take_index(f"{sysid:03d}"))
         self.path_for(sysid).rename(segment)
-        self._closed.append((segment, size))
-        self._closed_bytes += size
-        self.segments_closed += 1
-        if self.budget_bytes is not None:
-            self._keep_within_budget()
-
-    def _keep_within_budget(self) -> None:
-        assert self.budget_bytes is not None
-        while self._closed and self.total_bytes() > self.budget_bytes:
-            path, size = self._closed.popleft()
-            self._closed_bytes -= size
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass  # removed by someone else: it no longer takes the disk either
-            self.segments_deleted += 1
-            self.bytes_deleted += size
-            log.info("tlog budget %.0f MB: deleted the oldest segment %s (%.1f MB)",
-                     self.budget_bytes / 1e6, path.name, size / 1e6)
-
-    def _adopt_earlier_segments(self) -> None:
-        """Segments left in ``directory`` by an earlier run: numbering goes on after them, and
-        they are the oldest under the budget."""
-        found: list[tuple[float, str, Path, int]] = []
-        for path in self.directory.glob("sysid_*.tlog"):
-            m = _SEGMENT.fullmatch(path.name)
-            if m is None:
-                continue
-            sysid, index = int(m.group(1)), int(m.group(2))
-            self._next_index[sysid] = max(self._next_index.get(sysid, 1), index + 1)
-            st = path.stat()
-            found.append((st.st_mtime, path.name, path, st.st_size))
-        for _, _, path, size in sorted(found):
-            self._closed.append((path, size))
-            self._closed_bytes += size
+        self._segments.add_closed(segment, size)
+        self._segments.trim(sum(self._sizes.values()))

@@ -30,6 +30,7 @@ from gcs.loop.tick_costs import TickCosts
 from gcs.loop.ticklog import TickLog, tuning_changes
 from gcs.loop.waves import WaveProgress
 from gcs.safety import SafetyConfig
+from gcs.segments import mb_to_bytes
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
 from px4_contract import FlightMode
 
@@ -45,6 +46,9 @@ class LoopConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     seed: int = 0
     log_path: Path | None = None
+    # the tick log's segments and disk budget (gcs/loop/ticklog.py; None: one file, kept whole)
+    log_segment_mb: float | None = None
+    log_budget_mb: float | None = None
     send_now: bool = True  # hand each tick's setpoints to the socket at once (lowest latency)
     yaw_rate_max_rad_s: float = math.radians(90.0)  # yaw setpoints turn no faster than this
     # read the telemetry in one batch just before each tick (Link.poll) rather than on every
@@ -124,7 +128,9 @@ class SwarmLoop:
         self.preflight: PreflightReport | None = None
         self.waves: WaveProgress | None = None
         self._pending_loop_events: list[LoopEvent] = []
-        self._log = TickLog(config.log_path) if config.log_path is not None else None
+        self._log = (TickLog(config.log_path, segment_bytes=mb_to_bytes(config.log_segment_mb),
+                             budget_bytes=mb_to_bytes(config.log_budget_mb))
+                     if config.log_path is not None else None)
         self.tick_listeners: list[Callable[[LoopSnapshot, TickOutput | None], None]] = []
         # wall and CPU time per tick (CPU: what the tick costs, whatever else runs), bounded
         self.tick_costs = TickCosts()
@@ -145,6 +151,11 @@ class SwarmLoop:
     @property
     def excluded(self) -> frozenset[int]:
         return frozenset(self._excluded)
+
+    @property
+    def tick_log(self) -> TickLog | None:
+        """The tick log being written (None without ``LoopConfig.log_path``)."""
+        return self._log
 
     def set_tuning(self, tuning: Tuning) -> None:
         """Use ``tuning`` from the next tick on. A change is a ``tuning`` loop event naming every

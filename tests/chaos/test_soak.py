@@ -14,6 +14,7 @@ import pytest
 from apps.soak import verdict
 from gcs.chaos.logcheck import check_tlog
 from gcs.chaos.soak import COLUMNS, SoakConfig, run_soak, table
+from gcs.loop.ticklog import tick_log_files
 
 pytestmark = pytest.mark.slow
 
@@ -22,8 +23,11 @@ async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_of
     # tlogs in 0.25 MB segments under a 3 MB budget: 16 vehicles write ~3 MB a simulated minute, so
     # the budget deletes old segments from the second minute on (an all-day run's disk, bounded)
     segment_mb, budget_mb = 0.25, 3.0
+    # the tick log (~1.5 MB a simulated minute) in 0.2 MB segments under 1 MB
+    tick_segment_mb, tick_budget_mb = 0.2, 1.0
     cfg = SoakConfig(sim_hours=3 * 60 / 3600, hour_s=60.0, n=16, speed_factor=20.0, pulse_period_s=30.0,
-                     offset=port_offset, tlog_segment_mb=segment_mb, tlog_budget_mb=budget_mb)
+                     offset=port_offset, tlog_segment_mb=segment_mb, tlog_budget_mb=budget_mb,
+                     ticklog_segment_mb=tick_segment_mb, ticklog_budget_mb=tick_budget_mb)
     report = await run_soak(cfg, tmp_path)
     why = json.dumps(report, indent=1)
     assert not report["error"], why
@@ -47,6 +51,13 @@ async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_of
     tlogs = sorted((tmp_path / "tlogs").glob("*.tlog"))
     assert any(p.name.count(".") == 2 for p in tlogs), [p.name for p in tlogs]  # numbered segments kept
     assert all(check_tlog(p).intact for p in tlogs), [p.name for p in tlogs if not check_tlog(p).intact]
+    # the tick log likewise: old segments deleted, what is left is the flight's last ticks, in order
+    assert rows[2]["ticklog_segments_deleted"] > rows[0]["ticklog_segments_deleted"] >= 0, why
+    assert rows[2]["ticks_mb"] <= tick_budget_mb + tick_segment_mb + 0.01, why
+    files = tick_log_files(tmp_path / "ticks.jsonl")
+    assert len(files) >= 2 and files[-1].name == "ticks.jsonl", files
+    ticks = [json.loads(line)["tick"] for p in files for line in p.read_text().splitlines()]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))) and ticks[0] > 0, (ticks[:3], ticks[-3:])
     # descriptors do not grow with the kills
     assert rows[2]["open_fds"] <= rows[1]["open_fds"] + 2, why
     assert report["pulse_cycles"] >= 6 and report["land_accepted"] == 16, why
@@ -71,6 +82,7 @@ def test_the_verdict_names_what_missed() -> None:
     (["--count", "1"], "--count 2..48"),
     (["--hour-s", "5"], "--hour-s >= 10"),
     (["--tlog-budget-mb", "5"], "--tlog-budget-mb needs --tlog-segment-mb"),
+    (["--ticklog-segment-mb", "0"], "--ticklog-segment-mb: expected a number of MB > 0, got 0.0"),
 ])
 def test_bad_arguments_exit_2_in_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
     r = subprocess.run([sys.executable, "-m", "apps.cli", "soak", "--out", str(tmp_path / "soak"), *args],

@@ -35,6 +35,16 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 SITL_PORTS_LOCK = "/tmp/swarmgcs-sitl-ports.lock"
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The files that hold a ``slow`` test run first, each file's tests together and in order.
+    make test hands each worker a whole file at a time (``--dist loadfile``) in this order, so
+    the long flights start early and the short files fill the two workers' last minutes
+    (longest first); in collection order the web fleets and the browser ran last, side by side,
+    and the suite waited on the last of them."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: item.path not in slow_files)  # a stable sort: files stay whole
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> bool | None:
     if not inspect.iscoroutinefunction(pyfuncitem.obj):

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
+
 ROOT = Path(__file__).resolve().parents[2]
 OURS = ("apps", "gcs", "vehicles", "vr_input", "scenarios", "px4_contract", "swarmgcs", "__editable__", "_swarmgcs", "__pycache__")
 VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]

@@ -17,6 +17,8 @@ import pytest
 
 from web_helpers import N_VEHICLES, Hand, Stack, stream, wait_until
 
+pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
+
 SHOT = Path(__file__).resolve().parents[2] / "runs" / "tests" / "web" / "view.png"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",

@@ -27,6 +27,8 @@ from web_helpers import ENV, stop_all, wait_until
 
 from test_browser import FLAGS
 
+pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
+
 SHOT = Path(__file__).resolve().parents[2] / "runs" / "tests" / "web" / "gamepad.png"
 N = 4
 SPEED = 3.0  # simulated seconds per wall second: a quicker take-off, slack left for a busy box

@@ -254,3 +254,16 @@ def test_the_console_records_its_operators_samples(tmp_path) -> None:
     assert replay.header["source"] == "hold" and tap.last_pair is pairs[-1]  # the format's own fields win
     assert (replay.header["scenario"], replay.header["seed"], replay.header["made"]) == ("canyon_milling", 3, "now")
     assert all(np.array_equal(replay.sample(0.1 * k, view).right.pos_ned, p.right.pos_ned) for k, p in enumerate(pairs))
+
+
+def test_the_log_sizes_reach_the_loop_and_the_link(tmp_path) -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    cfg, _, run_dir = cli.build(parser.parse_args(["--embedded", "2", "--out", str(tmp_path), "--ticklog-segment-mb",
+                                                   "8", "--ticklog-budget-mb", "64", "--tlog-segment-mb", "4",
+                                                   "--tlog-budget-mb", "32"]))
+    loop, link = cfg.gcs.loop, cfg.gcs.link
+    assert (loop.log_segment_mb, loop.log_budget_mb, loop.log_path) == (8.0, 64.0, run_dir / "ticks.jsonl")
+    assert (link.tlog_segment_mb, link.tlog_budget_mb, link.tlog_dir) == (4.0, 32.0, run_dir / "tlogs")

@@ -34,7 +34,7 @@ demo: $(STAMP) $(WEB_STAMP)
 PYTEST_WORKERS ?= 2
 test: $(STAMP) $(WEB_STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=25 $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=25 $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

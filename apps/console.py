@@ -39,6 +39,7 @@ from apps.live import (
     load_live_scenario,
     make_operator_source,
     operator_config,
+    refuse_log_sizes,
     vehicle_spec,
 )
 
@@ -127,11 +128,8 @@ def build_kinematic(args: argparse.Namespace) -> tuple[Any, ConsoleSettings, Pat
     if args.embedded is not None or args.connect or args.web:
         raise BadInput("--backend kinematic: no vehicles and no 3-D view (--embedded, --connect and --web are for "
                        "the mavlink backend)")
-    sized = [flag for flag in ("tlog_segment_mb", "tlog_budget_mb", "ticklog_segment_mb", "ticklog_budget_mb")
-             if getattr(args, flag, None) is not None]
-    if sized:
-        raise BadInput(f"--backend kinematic writes no tlogs and no tick log (its recording is the flight): "
-                       f"{', '.join('--' + f.replace('_', '-') for f in sized)} are for the mavlink backend")
+    refuse_log_sizes(args, "for the mavlink backend; --backend kinematic writes no tlogs and no tick log "
+                           "(its recording is the flight)")
     if not args.speed_factor > 0:
         raise BadInput(f"--speed-factor: expected a number > 0, got {args.speed_factor}")
     try:

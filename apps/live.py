@@ -75,6 +75,17 @@ def _ticklog_options(args: argparse.Namespace) -> tuple[float | None, float | No
         raise BadInput(str(exc)) from None
 
 
+LOG_SIZE_FLAGS = ("tlog_segment_mb", "tlog_budget_mb", "ticklog_segment_mb", "ticklog_budget_mb")
+
+
+def refuse_log_sizes(args: argparse.Namespace, why: str) -> None:
+    """:class:`BadInput` naming every log-size flag given, for a front-end that writes no logs
+    (``why`` says so): a size it would not apply must not be taken silently."""
+    given = [f"--{name.replace('_', '-')}" for name in LOG_SIZE_FLAGS if getattr(args, name, None) is not None]
+    if given:
+        raise BadInput(f"{', '.join(given)}: {why}")
+
+
 def _link_options(args: argparse.Namespace) -> LinkOptions:
     try:
         return link_options(args)

@@ -37,6 +37,7 @@ from apps.live import (
     load_live_scenario,
     make_operator_source,
     operator_config,
+    refuse_log_sizes,
     vehicle_spec,
 )
 
@@ -61,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _check(args: argparse.Namespace) -> None:
     check_fleet_arguments(args)
+    refuse_log_sizes(args, "the view writes no tlogs and no tick log (the console does: swarmgcs console --web)")
     if not is_loopback(args.host) and not args.allow_remote:
         raise BadInput(f"--host {args.host}: beyond loopback; add --allow-remote (control then needs the token)")
     if not 0 <= args.port <= 65535:

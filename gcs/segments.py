@@ -84,7 +84,8 @@ class SegmentStore:
         return [p for p, _ in self._closed]
 
     def _adopt_earlier(self) -> None:
-        found: list[tuple[float, str, Path, int]] = []
+        # oldest first: by time stamp, then (files copied without their times) by stream and number
+        found: list[tuple[float, str, int, Path, int]] = []
         if not self.directory.is_dir():
             return
         for path in self.directory.iterdir():
@@ -94,8 +95,8 @@ class SegmentStore:
             stream, index = m.group("stream"), int(m.group("index"))
             self._next_index[stream] = max(self._next_index.get(stream, 1), index + 1)
             st = path.stat()
-            found.append((st.st_mtime, path.name, path, st.st_size))
-        for _, _, path, size in sorted(found):
+            found.append((st.st_mtime, stream, index, path, st.st_size))
+        for *_, path, size in sorted(found):
             self._closed.append((path, size))
             self.closed_bytes += size
 

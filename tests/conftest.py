@@ -37,10 +37,11 @@ SITL_PORTS_LOCK = "/tmp/swarmgcs-sitl-ports.lock"
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """The files that hold a ``slow`` test run first, each file's tests together and in order.
-    make test hands each worker a whole file at a time (``--dist loadfile``) in this order, so
-    the long flights start early and the short files fill the two workers' last minutes
-    (longest first); in collection order the web fleets and the browser ran last, side by side,
-    and the suite waited on the last of them."""
+    make test hands each worker a whole file at a time (``--dist loadfile``) in this order
+    (``--no-loadscope-reorder``: by default pytest-xdist sorts the files by how many tests each
+    holds, which put the one-test flights last), so the long flights start early and the short
+    files fill the two workers' last minutes (longest first); before, the web fleets and the
+    browser ran last, side by side, and the suite waited on the last of them."""
     slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
     items.sort(key=lambda item: item.path not in slow_files)  # a stable sort: files stay whole
 

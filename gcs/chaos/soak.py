@@ -143,11 +143,16 @@ def _open_fds() -> int:
 
 
 def _file_mb(path: Path) -> float:
-    return path.stat().st_size / 1e6 if path.is_file() else 0.0
+    """The file's size; 0 when it is gone (the loop's thread renames and deletes segments while
+    a row is measured)."""
+    try:
+        return path.stat().st_size / 1e6
+    except FileNotFoundError:
+        return 0.0
 
 
 def _dir_mb(path: Path) -> float:
-    return sum(p.stat().st_size for p in path.glob("*") if p.is_file()) / 1e6 if path.is_dir() else 0.0
+    return sum(_file_mb(p) for p in path.glob("*")) if path.is_dir() else 0.0
 
 
 @dataclass

@@ -2,7 +2,8 @@
 (``console``, ``view``, ``run --backend sitl``, ``chaos``): ``--gcs-link``, the MAVLink
 identity ``--mav-sysid`` / ``--mav-compid`` and the tlogs' ``--tlog-segment-mb`` /
 ``--tlog-budget-mb``; and the tick log's ``--ticklog-segment-mb`` / ``--ticklog-budget-mb``, for
-the commands that run for as long as a person keeps them (``console``, ``view``, ``soak``)."""
+the commands that run for as long as a person keeps them and write one (``console``, ``soak``;
+``view`` writes no logs and refuses all four)."""
 
 from __future__ import annotations
 

@@ -55,6 +55,14 @@ class LoopConfig:
     # burst's arrival, unless something waits for a reply
     poll_telemetry: bool = True
 
+    def __post_init__(self) -> None:
+        for name in ("log_segment_mb", "log_budget_mb"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"LoopConfig.{name} must be a finite number of MB > 0, got {v!r}")
+        if self.log_budget_mb is not None and self.log_segment_mb is None:
+            raise ValueError("LoopConfig.log_budget_mb needs log_segment_mb (only closed segments are deleted)")
+
 
 @dataclass(frozen=True, slots=True)
 class LoopEvent:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import logging
 import math
 import re
 from pathlib import Path
@@ -26,6 +27,8 @@ from gcs.segments import SegmentStore, check_segment_budget
 from gcs.types import ControllerPair, ControllerPose, Tuning
 
 __all__ = ["TickLog", "tick_log_files", "tuning_changes", "tuning_record"]
+
+log = logging.getLogger(__name__)
 
 
 def _segment_pattern(path: Path) -> re.Pattern[str]:
@@ -96,14 +99,22 @@ class TickLog:
         return self._segments.closed_bytes + self._size
 
     def _open(self) -> None:
-        self._f = open(self.path, "a", encoding="utf-8", buffering=1 << 16)  # noqa: SIM115
+        # newline="\n": one byte a line end on any system, so the size counted is the size on disk
+        self._f = open(self.path, "a", encoding="utf-8", newline="\n", buffering=1 << 16)  # noqa: SIM115
         self._size = self.path.stat().st_size
 
     def _rotate(self) -> None:
         assert self._f is not None
         self._f.close()
         segment = self.path.with_name(f"{self.path.stem}.{self._segments.take_index(self.path.stem):04d}{self.path.suffix}")
-        self.path.rename(segment)
+        try:
+            self.path.rename(segment)
+        except OSError as exc:  # the file stays whole and goes on growing: no tick is lost
+            log.error("tick log: could not close %s as %s (%s); no more segments, writing on in it",
+                      self.path.name, segment.name, exc)
+            self.segment_bytes = None
+            self._open()
+            return
         self._segments.add_closed(segment, self._size)
         self._open()
         self._segments.trim(self._size)

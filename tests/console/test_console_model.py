@@ -223,9 +223,9 @@ def test_safety_events_count_entries() -> None:
     (["--backend", "kinematic", "--scenario", "canyon", "--embedded", "2"], "no vehicles"),
     (["--backend", "kinematic", "--scenario", "canyon", "--operator", "gamepad"], "mavlink backend"),
     (["--backend", "kinematic", "--scenario", "canyon", "--ticklog-segment-mb", "8"],
-     "writes no tlogs and no tick log (its recording is the flight): --ticklog-segment-mb are for the mavlink"),
+     "--ticklog-segment-mb: for the mavlink backend; --backend kinematic writes no tlogs and no tick log"),
     (["--backend", "kinematic", "--scenario", "canyon", "--tlog-segment-mb", "8", "--tlog-budget-mb", "9"],
-     "--tlog-segment-mb, --tlog-budget-mb are for the mavlink backend"),
+     "--tlog-segment-mb, --tlog-budget-mb: for the mavlink backend"),
     (["--embedded", "2", "--ticklog-budget-mb", "50"], "--ticklog-budget-mb needs --ticklog-segment-mb"),
     (["--embedded", "2", "--ticklog-segment-mb", "nan"], "--ticklog-segment-mb: expected a number of MB > 0, got nan")])
 def test_bad_input_exits_2(argv: list[str], says: str, capsys: pytest.CaptureFixture[str], tmp_path) -> None:

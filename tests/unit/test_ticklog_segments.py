@@ -115,3 +115,32 @@ def test_bad_flags_name_the_flag(argv: list[str], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         ticklog_options(parser.parse_args(argv))
     assert ticklog_options(parser.parse_args(["--ticklog-segment-mb", "8", "--ticklog-budget-mb", "64"])) == (8.0, 64.0)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"log_segment_mb": float("nan")}, "LoopConfig.log_segment_mb must be a finite number of MB > 0, got nan"),
+    ({"log_segment_mb": 1.0, "log_budget_mb": 0.0}, "LoopConfig.log_budget_mb must be a finite number of MB > 0"),
+    ({"log_budget_mb": 10.0}, "LoopConfig.log_budget_mb needs log_segment_mb"),
+])
+def test_the_loop_config_refuses_bad_sizes(kwargs: dict[str, float], match: str) -> None:
+    from gcs.loop.runner import LoopConfig
+
+    with pytest.raises(ValueError, match=match):
+        LoopConfig(**kwargs)
+    assert LoopConfig(log_segment_mb=8.0, log_budget_mb=64.0).log_budget_mb == 64.0
+
+
+def test_a_segment_that_cannot_be_closed_leaves_the_log_whole(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               caplog: pytest.LogCaptureFixture) -> None:
+    line = _line_bytes(tmp_path)
+    log = TickLog(tmp_path / "ticks.jsonl", segment_bytes=10 * line)
+
+    def refuse(self: Path, target: Path) -> Path:
+        raise PermissionError("read-only directory")
+
+    monkeypatch.setattr(Path, "rename", refuse)
+    _write(log, range(0, 30))
+    log.close()
+    assert [p.name for p in tick_log_files(log.path)] == ["ticks.jsonl"] and _ticks([log.path]) == list(range(30))
+    errors = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert len(errors) == 1 and "no more segments" in errors[0].getMessage()

@@ -13,6 +13,8 @@ from apps.cli import main
     (["--embedded", "0"], "--embedded: expected 1..254"),
     (["--embedded", "2", "--rate-hz", "500"], "--rate-hz: expected 1..120"),
     (["--embedded", "2", "--scenario", "no/such.toml"], "no/such.toml"),
+    (["--embedded", "2", "--ticklog-segment-mb", "8", "--tlog-segment-mb", "4"],
+     "--tlog-segment-mb, --ticklog-segment-mb: the view writes no tlogs and no tick log"),
 ])
 def test_bad_input_exits_2_with_one_line(args, says, capsys):
     assert main(["view", *args]) == 2

@@ -103,8 +103,11 @@ def test_offboard_attitude_py_flies_roll_and_thrust(port_offset, model: str) -> 
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
     from mavsdk.plugins.offboard import Attitude
 
+    # MAVSDK streams the setpoint on wall time: at 4x a 0.3 s stall of its thread on a loaded box
+    # was 1.2 s of the vehicle's time without the new setpoint (the 2-s climb at 0 deg gave
+    # 0.19 m once, 2026-12-25), so the F450 flies at 2x
     async def body():
-        async with Fleet(FleetConfig(count=1, model=model, speed_factor=4.0 if model == "f450" else SPEED,
+        async with Fleet(FleetConfig(count=1, model=model, speed_factor=2.0 if model == "f450" else SPEED,
                                      port_offset=port_offset)) as fleet:
             async with _mavsdk() as mavsdk:
                 system = await _connect_offset(mavsdk, port_offset)
@@ -114,20 +117,25 @@ def test_offboard_attitude_py_flies_roll_and_thrust(port_offset, model: str) -> 
                 await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))
                 await offboard.start()
                 assert v.commander.mode == FlightMode.OFFBOARD
-                rolls = {}
+                rolls, heights, modes = {}, {}, set()
                 for roll in (30.0, -30.0, 0.0):
                     await offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
                     t0, seen = fleet.sim_t, []
-                    await first(telemetry.subscribe_attitude_euler(),
-                                lambda a: seen.append(math.degrees(s.att_rad[v.slot, 0])) or fleet.sim_t - t0 >= 2.0,
-                                30.0)
-                    rolls[roll] = seen[-1]
+
+                    def sample(a, seen=seen, t0=t0) -> bool:
+                        seen.append(math.degrees(s.att_rad[v.slot, 0]))
+                        modes.add(v.commander.mode)
+                        return fleet.sim_t - t0 >= 2.0
+
+                    await first(telemetry.subscribe_attitude_euler(), sample, 30.0)
+                    rolls[roll], heights[roll] = seen[-1], round(-float(v.pos()[2]), 2)
                 height = -float(v.pos()[2])
                 await offboard.stop()
                 assert v.commander.mode == FlightMode.AUTO_LOITER   # MAVSDK's stop() is Hold
+            assert modes == {FlightMode.OFFBOARD}, (modes, heights)  # no offboard loss on the way
             for asked, flown in rolls.items():
                 assert abs(flown - asked) < 3.0, rolls
-            assert height > 0.5, height       # 60 % thrust is above hover (≈ 50 %): it climbed
+            assert height > 0.5, (height, heights)  # 60 % thrust is above hover (≈ 50 %): it climbed
     asyncio.run(body())
 
 

@@ -13,8 +13,6 @@ from px4_contract import DEFAULT_HOME
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig
 
-pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
-
 K = 3.0
 REF = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
 

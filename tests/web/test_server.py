@@ -6,14 +6,11 @@ import json
 
 import aiohttp
 import numpy as np
-import pytest
 
 from gcs.web.protocol import MAX_MESSAGE_BYTES, PROTOCOL
 from gcs.web.server import WebServer
 
 from web_helpers import N_VEHICLES, SPEED_FACTOR, Stack, next_of, wait_until
-
-pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
 
 XR_RIGHT = {"type": "xr", "hands": {"left": None, "right": {"pos": [0.0, 1.1, -0.4], "quat": [0, 0, 0, 1],
                                                             "trigger": 0.0, "tracked": True}}}

@@ -24,8 +24,6 @@ from gcs.web.tls import TlsError, ensure_self_signed, resolve_tls, server_contex
 from px4_contract import DEFAULT_HOME
 from web_helpers import ENV, next_of
 
-pytestmark = pytest.mark.slow  # run early (tests/conftest.py orders the slow files first)
-
 NAME = "swarmgcs.test"  # resolved to 127.0.0.1 by Chromium's resolver rules; not a "potentially trustworthy" name
 
 

@@ -47,22 +47,30 @@ def is_(kind: str, **fields):
     return pred
 
 
-async def upload(client: Client, items: list, mtype: int = MavMissionType.MISSION) -> int:
-    """Answer each MISSION_REQUEST_INT with its item; returns the MISSION_ACK type."""
-    ack = client.expect(is_("MISSION_ACK", mission_type=mtype))
+async def upload(client: Client, items: list, mtype: int = MavMissionType.MISSION, attempts: int = 3) -> int:
+    """Answer each MISSION_REQUEST_INT with its item; returns the MISSION_ACK type. Tried again
+    from MISSION_COUNT when no ACK comes within 10 s, as a ground station does: the vehicle gives
+    a transfer up after PROTOCOL_TIMEOUT_S of *its* time, 0.6 s of wall time at 8x, which a
+    starved event loop on a loaded box can miss (make test with a CPU hog, 2026-12-25)."""
+    for attempt in range(1, attempts + 1):
+        ack = client.expect(is_("MISSION_ACK", mission_type=mtype))
 
-    def on_request(m) -> bool:
-        if m.get_type() == "MISSION_REQUEST_INT" and m.mission_type == mtype and m.seq < len(items):
-            client.send(items[m.seq], 1)
-        return False
-    entry = (on_request, asyncio.get_running_loop().create_future())
-    client.waiters.append(entry)
-    try:
-        client.send(M.MAVLink_mission_count_message(1, 1, len(items), mtype), 1)
-        async with asyncio.timeout(5.0):
-            return (await ack).type
-    finally:
-        client.waiters.remove(entry)
+        def on_request(m) -> bool:
+            if m.get_type() == "MISSION_REQUEST_INT" and m.mission_type == mtype and m.seq < len(items):
+                client.send(items[m.seq], 1)
+            return False
+        entry = (on_request, asyncio.get_running_loop().create_future())
+        client.waiters.append(entry)
+        try:
+            client.send(M.MAVLink_mission_count_message(1, 1, len(items), mtype), 1)
+            async with asyncio.timeout(10.0):
+                return (await ack).type
+        except TimeoutError:
+            if attempt == attempts:
+                raise
+        finally:
+            client.waiters.remove(entry)
+    raise AssertionError("unreachable")
 
 
 async def download(client: Client, mtype: int) -> list:

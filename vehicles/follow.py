@@ -16,8 +16,9 @@ the follow height before moving horizontally, keep the offset in the direction t
 
 Stand-ins, not PX4's code: the target estimator is one exponential blend per FOLLOW_TARGET
 (estimate = RS · predicted + (1 − RS) · measured), the velocity is the measured one when the
-message carries it (est_capabilities bit 1) else the blend of position differences, and the
-target is lost (hold) after TARGET_TIMEOUT_S without a message.
+message carries it (est_capabilities bit 1) else the blend of the differences between
+consecutive *measured* positions (a location sent again gives 0, so a target standing still keeps
+its course), and the target is lost (hold) after TARGET_TIMEOUT_S without a message.
 """
 
 from __future__ import annotations
@@ -42,19 +43,25 @@ class FollowTarget:
     vel_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heard_s: float = -math.inf
     course_rad: float | None = None  # the target's last course (None: never seen it move)
+    measured_ned: np.ndarray | None = None  # the last position the target sent (not the estimate)
     offset_angle_rad: float | None = None  # where the vehicle stands round the target, from north
 
     def measure(self, t_s: float, pos_ned: np.ndarray, vel_ned: np.ndarray | None, responsiveness: float) -> None:
         """One FOLLOW_TARGET: blend it into the estimate (``vel_ned`` None: not given)."""
         rs = min(max(float(responsiveness), 0.0), 1.0)
-        if self.pos_ned is None or t_s - self.heard_s > TARGET_TIMEOUT_S:
-            self.pos_ned, self.vel_ned = np.array(pos_ned, dtype=float), np.zeros(3)
+        pos = np.array(pos_ned, dtype=float)
+        if self.pos_ned is None or self.measured_ned is None or t_s - self.heard_s > TARGET_TIMEOUT_S:
+            self.pos_ned, self.vel_ned = pos.copy(), np.zeros(3)
         else:
             dt = max(t_s - self.heard_s, 1e-3)
             predicted = self.pos_ned + self.vel_ned * dt
-            measured_vel = vel_ned if vel_ned is not None else (pos_ned - self.pos_ned) / dt
-            self.pos_ned = rs * predicted + (1.0 - rs) * np.asarray(pos_ned, dtype=float)
+            # from the last measurement, not the estimate: the estimate lags a jump by RS of the
+            # way, and a location sent again would then get a residual velocity that swings sign
+            # and, at a short interval, passes MIN_SPEED_FOR_COURSE_M_S the wrong way (F22)
+            measured_vel = vel_ned if vel_ned is not None else (pos - self.measured_ned) / dt
+            self.pos_ned = rs * predicted + (1.0 - rs) * pos
             self.vel_ned = rs * self.vel_ned + (1.0 - rs) * np.asarray(measured_vel, dtype=float)
+        self.measured_ned = pos
         self.heard_s = t_s
         speed = math.hypot(self.vel_ned[0], self.vel_ned[1])
         if speed > MIN_SPEED_FOR_COURSE_M_S:

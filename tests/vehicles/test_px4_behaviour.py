@@ -230,3 +230,22 @@ def test_follow_target_holds_without_a_target_then_follows_behind_it() -> None:
     here = v.pos().copy()
     fleet.advance(3.0, telemetry=False)
     assert math.hypot(*(v.pos()[:2] - here[:2])) < 1.5
+
+
+@pytest.mark.parametrize("interval_s", [0.125, 0.5, 1.0, 8.0])
+def test_a_follow_target_sent_again_keeps_its_course_whatever_the_interval(interval_s: float) -> None:
+    """MAVSDK resends the last target location about once a second of wall time, so a vehicle
+    at any speed factor hears a target that stopped as the same position again and again: its
+    course (south here) must stay, or the vehicle goes round to the target's other side (F22)."""
+    from vehicles.follow import FollowTarget
+
+    target, t = FollowTarget(), 0.0
+    for north in (40.0, 30.0, 20.0):  # moving south at 10 m/s
+        target.measure(t, np.array([north, 0.0, 0.0]), None, 0.02)
+        t += 1.0
+    assert target.course_rad == pytest.approx(math.pi)
+    for _ in range(40):  # then standing still at N 20, sent again
+        target.measure(t, np.array([20.0, 0.0, 0.0]), None, 0.02)
+        t += interval_s
+        assert target.course_rad == pytest.approx(math.pi), (interval_s, target.vel_ned)
+    assert float(np.hypot(*target.vel_ned[:2])) < 0.5 and abs(float(target.pos_ned[0]) - 20.0) < 0.1

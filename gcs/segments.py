@@ -12,11 +12,12 @@ is never deleted, and nothing is deleted without a budget.
 from __future__ import annotations
 
 import logging
+import math
 import re
 from collections import deque
 from pathlib import Path
 
-__all__ = ["SegmentStore", "check_segment_budget", "mb_to_bytes"]
+__all__ = ["SegmentStore", "check_config_sizes_mb", "check_segment_budget", "mb_to_bytes"]
 
 log = logging.getLogger(__name__)
 
@@ -24,6 +25,18 @@ log = logging.getLogger(__name__)
 def mb_to_bytes(mb: float | None) -> int | None:
     """Megabytes (10^6 bytes) as a byte count; None stays None."""
     return None if mb is None else max(1, int(mb * 1e6))
+
+
+def check_config_sizes_mb(owner: str, segment_name: str, segment_mb: float | None, budget_name: str,
+                          budget_mb: float | None) -> None:
+    """A configuration's segment size and budget in MB (``LinkConfig``'s tlogs, ``LoopConfig``'s
+    tick log): ValueError naming ``owner.field`` for a size that is not finite and > 0, or a
+    budget without a segment size."""
+    for name, v in ((segment_name, segment_mb), (budget_name, budget_mb)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{owner}.{name} must be a finite number of MB > 0, got {v!r}")
+    if budget_mb is not None and segment_mb is None:
+        raise ValueError(f"{owner}.{budget_name} needs {segment_name} (only closed segments are deleted)")
 
 
 def check_segment_budget(segment_bytes: int | None, budget_bytes: int | None, what: str) -> None:

@@ -9,13 +9,13 @@ docs/link.md "Beside a ground station".
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.link.codec import SigningConfig
 from gcs.link.enums import MavComponent, MsgId
 from gcs.link.transport import PortRole
+from gcs.segments import check_config_sizes_mb
 from px4_contract import API_REMOTE_BASE, GCS_REMOTE
 
 __all__ = ["DEFAULT_COMPONENT_ID", "DEFAULT_SYSTEM_ID", "GCS_REMOTE", "LinkConfig", "LinkOptions"]
@@ -68,12 +68,8 @@ class LinkConfig:
                              f"got {self.system_id}/{self.component_id}")
         if self.component_id == 1:
             raise ValueError("LinkConfig.component_id 1 is the autopilot's (MAV_COMP_ID_AUTOPILOT1)")
-        for name in ("tlog_segment_mb", "tlog_budget_mb"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v > 0):
-                raise ValueError(f"LinkConfig.{name} must be a finite number of MB > 0, got {v!r}")
-        if self.tlog_budget_mb is not None and self.tlog_segment_mb is None:
-            raise ValueError("LinkConfig.tlog_budget_mb needs tlog_segment_mb (only closed segments are deleted)")
+        check_config_sizes_mb("LinkConfig", "tlog_segment_mb", self.tlog_segment_mb, "tlog_budget_mb",
+                              self.tlog_budget_mb)
 
     def bind_ports(self) -> list[tuple[int, PortRole]]:
         ports = [(p + self.port_offset, PortRole.API) for p in self.api_ports]

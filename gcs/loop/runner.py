@@ -30,7 +30,7 @@ from gcs.loop.tick_costs import TickCosts
 from gcs.loop.ticklog import TickLog, tuning_changes
 from gcs.loop.waves import WaveProgress
 from gcs.safety import SafetyConfig
-from gcs.segments import mb_to_bytes
+from gcs.segments import check_config_sizes_mb, mb_to_bytes
 from gcs.types import ControllerPair, ControllerPose, CouzinParams, Environment, SwarmView, Tuning, idle_pose
 from px4_contract import FlightMode
 
@@ -56,12 +56,7 @@ class LoopConfig:
     poll_telemetry: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("log_segment_mb", "log_budget_mb"):
-            v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v > 0):
-                raise ValueError(f"LoopConfig.{name} must be a finite number of MB > 0, got {v!r}")
-        if self.log_budget_mb is not None and self.log_segment_mb is None:
-            raise ValueError("LoopConfig.log_budget_mb needs log_segment_mb (only closed segments are deleted)")
+        check_config_sizes_mb("LoopConfig", "log_segment_mb", self.log_segment_mb, "log_budget_mb", self.log_budget_mb)
 
 
 @dataclass(frozen=True, slots=True)

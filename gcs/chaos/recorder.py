@@ -13,12 +13,14 @@ from gcs.chaos.wire import PositionTapFactory
 from gcs.clock import clock_timeout
 from gcs.link.enums import MavLandedState
 from gcs.loop import Gcs, LoopSnapshot
+from gcs.safety.filters import SafetyConfig, dead_reckon
 from gcs.types import Environment
 from px4_contract import FlightMode
 
 __all__ = ["SAFE_MODES", "Recorder", "classify", "closest_pair_m", "fill_outcome", "settle"]
 
 SAFE_MODES = {int(FlightMode.AUTO_LOITER), int(FlightMode.AUTO_LAND), int(FlightMode.AUTO_RTL)}
+_MAX_REPORT_AGE_S = SafetyConfig().max_report_age_s  # how far the safety layer carries a report
 
 
 def closest_pair_m(pos_ned: np.ndarray) -> float:
@@ -34,7 +36,8 @@ class Recorder:
     """Tick listener: separation, geofence, membership share (hostile sysids left out).
 
     Separation is read from the GCS's view (the positions that got through, as old as the loss
-    makes them) and, with a ``tap`` (:class:`PositionTapFactory` under the faults), from every
+    makes them: ``min_sep``), from that view dead-reckoned by each position's age as the safety
+    layer carries it (``view_dr_min_sep``), and, with a ``tap`` (:class:`PositionTapFactory` under the faults), from every
     report the vehicles sent: each vehicle's latest report carried to the tick at its reported
     velocity (10 Hz reports: under 0.1 s of dead reckoning), the *true* separation."""
 
@@ -47,6 +50,7 @@ class Recorder:
         self.tap = tap
         self.true_breaches = 0
         self.true_min_sep = math.inf
+        self.view_dr_min_sep = math.inf
         self.outside: set[int] = set()
         self.member_share: list[float] = []
         self.member_s = 0.0  # simulated seconds of swarm ticks, weighted by the members' share
@@ -67,6 +71,8 @@ class Recorder:
         m = closest_pair_m(p)
         self.min_sep = min(self.min_sep, m)
         self.breaches += m < self.env.min_separation_m
+        carried = dead_reckon(pos, f.vel_ned[keep], f.position_age_s()[keep], _MAX_REPORT_AGE_S)[ok]
+        self.view_dr_min_sep = min(self.view_dr_min_sep, closest_pair_m(carried))
         if self.tap is not None:
             self._true_separation(f, keep & ok, snap.t_s)
         if self.env.has_geofence:
@@ -160,6 +166,7 @@ def fill_outcome(o: FaultOutcome, rec: Recorder, state: dict[str, list[int]]) ->
     o.geofence_exits = len(rec.outside)
     share = rec.member_time_share()
     o.extra["member_share"] = round(share, 3) if share is not None else None
+    o.extra["view_dr_min_sep_m"] = round(rec.view_dr_min_sep, 2)
     if rec.tap is not None:
         o.extra["true_sep_breaches"] = rec.true_breaches
         o.extra["true_min_sep_m"] = round(rec.true_min_sep, 2)

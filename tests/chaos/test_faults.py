@@ -25,12 +25,20 @@ def _why(o) -> str:
 
 def _check_common(o, n: int) -> None:
     """What every fault must leave: no error, all ``n`` vehicles accounted for, apart and inside
-    the fence at every tick, each in a safe state or flying, and all ``n`` landed at the end."""
+    the fence at every tick, each in a safe state or flying, and all ``n`` landed at the end.
+
+    Apart: the closest pair may dip under min_separation_m (0.5 m) for a tick or two (a figure of
+    docs/reliability.md); it must never come near a collision. Judged on the GCS's view with each
+    position carried by its age, as the safety layer carries it (``view_dr_min_sep_m``), and, where
+    the fault taps every report the vehicles sent, on their true separation. The view's raw
+    closest pair (``min_sep_m``) is only reported: under loss, or while a starved vehicle process
+    is dropped from the lockstep barrier, a position is as old as the gap (a vehicle unheard for
+    0.4 s is drawn 0.8 m from where it is; F23)."""
     assert not o.error, o.error
     assert o.unaccounted == 0, _why(o)
-    # the closest pair may dip under min_separation_m (0.5 m) for a tick or two when the loop lags its
-    # 4x clock on a busy box (a figure of docs/reliability.md); it must never come near a collision
-    assert o.min_separation_m > 0.2, _why(o)
+    assert o.extra["view_dr_min_sep_m"] > 0.2, _why(o)
+    if "true_min_sep_m" in o.extra:
+        assert o.extra["true_min_sep_m"] > 0.2, _why(o)
     assert o.geofence_exits == 0, _why(o)
     assert o.not_safe == 0, _why(o)
     assert o.extra["landed"] == n, _why(o)
@@ -47,8 +55,7 @@ async def test_thirty_percent_packet_loss_both_ways() -> None:
     assert o.extra["member_share"] > 0.8, _why(o)
     assert 0.2 < o.extra["measured_loss"] < 0.4, _why(o)  # the fraction lost on the way in
     assert o.extra["dropped"] > 1000, _why(o)
-    # every report the vehicles sent (before the loss): the pairs' true separation held (F8)
-    assert o.extra["true_min_sep_m"] > 0.2, _why(o)
+    assert "true_min_sep_m" in o.extra, _why(o)  # the loss fault taps the reports (checked above)
 
 
 async def test_gcs_killed_then_restarted_reattaches_without_arming_or_taking_off() -> None:

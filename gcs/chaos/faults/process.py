@@ -142,6 +142,7 @@ async def gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 after = classify(gcs)
                 rec.enabled = False
                 o.separation_breaches, o.min_separation_m = rec.breaches, rec.min_sep
+                o.extra["view_dr_min_sep_m"] = round(rec.view_dr_min_sep, 2)
                 o.geofence_exits = len(rec.outside)
                 o.extra["flying_after_resume"] = len(after["flying"])
                 o.extra["arm_cmds_sent"] = spy.sent(400)

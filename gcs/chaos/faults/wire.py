@@ -61,6 +61,9 @@ async def wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFa
             o.extra["offboard_timer_late"] = gcs.link.offboard_late
             if clock is not None:
                 o.extra["lockstep_speed_factor"] = round(clock.achieved_speed_factor(), 2)
+                # vehicle processes dropped from the barrier for not answering a grant in time
+                # (each one flew on its own clock until it answered again)
+                o.extra["barrier_drops"] = clock.dropped
             o.extra.update(stats())
             o.extra["landed"] = await land(gcs, sysids)
             o.ok = (len(state["flying"]) == rig.n and o.separation_breaches == 0 and o.geofence_exits == 0

@@ -1,6 +1,6 @@
 """The short soak (gcs/chaos/soak.py; the 8-hour one is ``swarmgcs soak``, figures in
-docs/reliability.md): minutes of simulated time in lockstep through the console's port, one row
-a simulated minute, the last vehicle killed and restarted in each."""
+docs/reliability.md): two minutes of simulated time in lockstep through the console's port, one
+row each 40 simulated seconds, the last vehicle killed and restarted in each."""
 
 from __future__ import annotations
 
@@ -21,11 +21,13 @@ pytestmark = pytest.mark.slow
 
 async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_offset: int) -> None:
     # tlogs in 0.25 MB segments under a 3 MB budget: 16 vehicles write ~3 MB a simulated minute, so
-    # the budget deletes old segments from the second minute on (an all-day run's disk, bounded)
+    # the budget deletes old segments from the second row on (an all-day run's disk, bounded)
     segment_mb, budget_mb = 0.25, 3.0
     # the tick log (~1.5 MB a simulated minute) in 0.2 MB segments under 1 MB
     tick_segment_mb, tick_budget_mb = 0.2, 1.0
-    cfg = SoakConfig(sim_hours=3 * 60 / 3600, hour_s=60.0, n=16, speed_factor=20.0, pulse_period_s=30.0,
+    # three rows of 40 simulated seconds (not a minute each: the suite's second-slowest test at
+    # 53 s of 2 shared cores; what each row checks needs a kill, a rejoin and a budget crossed)
+    cfg = SoakConfig(sim_hours=3 * 40 / 3600, hour_s=40.0, n=16, speed_factor=20.0, pulse_period_s=20.0,
                      offset=port_offset, tlog_segment_mb=segment_mb, tlog_budget_mb=budget_mb,
                      ticklog_segment_mb=tick_segment_mb, ticklog_budget_mb=tick_budget_mb)
     report = await run_soak(cfg, tmp_path)
@@ -36,8 +38,8 @@ async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_of
     on_disk = json.loads((tmp_path / "soak.json").read_text())
     assert on_disk["hours"] == rows and set(COLUMNS) <= set(rows[0]), why
     for r in rows:
-        # every tick of the simulated minute, on its period (lockstep), none late, none lost
-        assert r["sim_s"] >= 60.0 and r["tick_hz"] == pytest.approx(report["loop_rate_hz"], abs=0.02), why
+        # every tick of the row's 40 simulated seconds, on its period (lockstep), none late, none lost
+        assert r["sim_s"] >= 40.0 and r["tick_hz"] == pytest.approx(report["loop_rate_hz"], abs=0.02), why
         assert r["late_ticks"] == 0 and r["lost_ticks"] == 0, why
         # the killed vehicle was lost, came back and is in the swarm again: nobody unaccounted
         assert r["killed"] and r["rejoined"] and r["lost_events"] >= 1 and r["unaccounted"] == 0, why

@@ -55,9 +55,10 @@ class RogueHeartbeats:
 def _args(tmp_path: Path, offset: int) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    # 2x, not 3x: at load 8-12 on the 2 shared cores 16 vehicles at 3x took 8 s to ACK a take-off
-    # and some never climbed within the proof's 60 s (the full suite of 2026-12-24 21:42)
-    return parser.parse_args(["--embedded", "16", "--model", "point", "--scenario", "canyon", "--speed-factor", "2",
+    # 4x is a ceiling: the vehicles step on the console's lockstep clock (in_lockstep), so a busy box
+    # slows the flight instead of leaving the vehicles behind it (at 3x on a wall clock, before
+    # lockstep, 16 vehicles took 8 s to ACK a take-off at load 8-12 and some never climbed in time)
+    return parser.parse_args(["--embedded", "16", "--model", "point", "--scenario", "canyon", "--speed-factor", "4",
                               "--takeoff-alt", "3", "--port-offset", str(offset), "--out", str(tmp_path),
                               "--loop-in", "thread"])
 

@@ -20,10 +20,12 @@ pytestmark = pytest.mark.slow
 
 
 async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_offset: int) -> None:
-    # tlogs in 0.25 MB segments under a 3 MB budget: 16 vehicles write ~3 MB a simulated minute, so
-    # the budget deletes old segments from the second row on (an all-day run's disk, bounded)
-    segment_mb, budget_mb = 0.25, 3.0
-    # the tick log (~1.5 MB a simulated minute) in 0.2 MB segments under 1 MB
+    # tlogs in 0.1 MB segments under a 5 MB budget: 16 vehicles write ~3 MB a 40-s row (0.19 MB
+    # each), so the first row stays under the budget and the budget deletes old segments from the
+    # second row's end on (3, then 21 more in a run here: an all-day run's disk, bounded). With
+    # 0.25 MB segments a vehicle closed one about every 50 s, all 16 together: a row could delete none
+    segment_mb, budget_mb = 0.1, 5.0
+    # the tick log (~1 MB a row) in 0.2 MB segments under 1 MB
     tick_segment_mb, tick_budget_mb = 0.2, 1.0
     # three rows of 40 simulated seconds (not a minute each: the suite's second-slowest test at
     # 53 s of 2 shared cores; what each row checks needs a kill, a rejoin and a budget crossed)

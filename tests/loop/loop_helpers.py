@@ -28,10 +28,12 @@ class Worker:
     """One ``vehicles.worker`` process hosting some instances (so a test can kill just it)."""
 
     def __init__(self, count: int, instances: list[int], *, offset: int, speed_factor: float,
-                 model: str = "point", spacing_m: float = 5.0) -> None:
+                 model: str = "point", spacing_m: float = 5.0, lockstep: tuple[str, int] | None = None) -> None:
+        """``lockstep``: a started LockstepClock's address, to step on the GCS's clock."""
         self.config = {"count": count, "model": model, "instances": instances, "speed_factor": speed_factor,
                        "home": [REF.lat_deg, REF.lon_deg, REF.alt_m], "spacing_m": spacing_m,
-                       "unique_ports": False, "port_offset": offset, "signing_key_file": None, "params": {}}
+                       "unique_ports": False, "port_offset": offset, "signing_key_file": None, "params": {},
+                       "lockstep": list(lockstep) if lockstep is not None else None}
         self.proc: asyncio.subprocess.Process | None = None
 
     async def start(self, timeout_s: float = 120.0) -> None:  # "it comes up at all": wide for a loaded box

@@ -1,7 +1,7 @@
 """swarmgcs beside a ground station: by default it takes only PX4's offboard-API links
 (14540+i) and leaves the GCS port (14550) to QGroundControl. Here a pymavlink listener holds
 14550 (+offset) and plays that second GCS, with QGroundControl's identity 255/190, while
-swarmgcs flies 16 point-model vehicles sped up: both see every vehicle, nothing is lost."""
+swarmgcs flies 16 point-model vehicles sped up, in lockstep: both see every vehicle, nothing is lost."""
 
 from __future__ import annotations
 
@@ -16,12 +16,17 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs.link import EventKind
 from gcs.link.config import DEFAULT_COMPONENT_ID, DEFAULT_SYSTEM_ID, LinkConfig
 from gcs.loop import Gcs
+from gcs.loop.lockstep import LockstepClock
 from px4_contract import GCS_REMOTE
 
 pytestmark = pytest.mark.slow
 
 N = 16
-K = 2.0  # speed factor: slack for a busy 2-core box
+# the lockstep clock's ceiling: the vehicles step on the GCS's clock, so a busy box slows the
+# flight rather than timing out the GCS's replies. On their own clocks at 2x, 64 parameter sets at
+# once (the pre-flight of 16 vehicles) waited 0.25 s of wall time per try at load 6-8, went
+# unconfirmed, and the pre-flight refused the swarm (run 23 of docs/reliability.md)
+K = 4.0
 
 
 def test_default_link_leaves_the_gcs_port_and_identity_to_a_ground_station() -> None:
@@ -97,13 +102,16 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
     async def beat() -> None:
         while True:
             qgc.heartbeat()
-            await asyncio.sleep(0.5 / K)  # 2 Hz of simulated time
+            await asyncio.sleep(0.5 / K)  # pacing a sender: 2 Hz of simulated time at the ceiling, more when slower
 
     beating = asyncio.create_task(beat())
-    worker = Worker(N, list(range(N)), offset=offset, speed_factor=K)
+    clock = LockstepClock(K)
+    await clock.start()
+    worker = Worker(N, list(range(N)), offset=offset, speed_factor=K, lockstep=clock.address)
     await worker.start()
     try:
-        async with Gcs.open(gcs_config(offset, K), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
+        async with Gcs.open(gcs_config(offset, K), params=MILLING, environment=ENV, tuning=TUNING,
+                            clock=clock) as gcs:
             assert GCS_REMOTE + offset not in gcs.link.ports
             sysids = await gcs.wait_for_vehicles(N, timeout_s=30.0)
             assert sysids == list(range(1, N + 1))
@@ -131,6 +139,7 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
             assert min(qgc.positions.values()) >= 0.5 * 8 * fly_s, qgc.positions
             assert sum(qgc.lost.values()) == 0, qgc.lost
             assert qgc.commands_seen == 0  # swarmgcs talks on the API links only
+            assert len(clock.members) == 1  # the worker steps on the clock
             result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
             assert result.ok, result.describe()
     finally:
@@ -138,4 +147,5 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
         with contextlib.suppress(asyncio.CancelledError):
             await beating
         await worker.stop()
+        await clock.close()
         transport.close()

@@ -22,6 +22,7 @@ from gcs.frames import GeoPoint, LocalFrameAlignment, geodetic_to_ned
 from gcs.chaos.wire import SeededLossEndpointFactory
 from gcs.link import CommandOutcome, EventKind
 from gcs.loop import Gcs, PreflightPolicy
+from gcs.loop.lockstep import LockstepClock
 from px4_contract import FlightMode, OffboardLossAction
 from vehicles.fleet import Fleet as VehicleFleet
 from vehicles.fleet import FleetConfig, grid_origins
@@ -79,11 +80,15 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
     # loss is a different claim: one vehicle in 8 timed out its take-off ACK after 6 tries once.)
     # (seeded per vehicle and direction: the same datagrams lost in every run, however they interleave)
     lossy = SeededLossEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
-    worker = Worker(n, list(range(n)), offset=offset, speed_factor=k)
+    # on the GCS's lockstep clock (k its ceiling): a stalled box slows the flight instead of
+    # starving the vehicles' heartbeats and setpoints in simulated time
+    clock = LockstepClock(k)
+    await clock.start()
+    worker = Worker(n, list(range(n)), offset=offset, speed_factor=k, lockstep=clock.address)
     await worker.start()
     try:
         async with Gcs.open(gcs_config(offset, k, command_attempts=6), params=MILLING, environment=ENV, tuning=TUNING,
-                            endpoint_factory=lossy) as gcs:
+                            endpoint_factory=lossy, clock=clock) as gcs:
             sysids = await _bring_up(gcs, n)
             lossy.loss_rx = lossy.loss_tx = 0.2
             share: list[float] = []
@@ -94,7 +99,7 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
             assert not _events(gcs, EventKind.OFFBOARD_LOST), gcs.events()[0]
             assert snap.fleet.in_offboard.all(), snap.fleet.custom_mode
             # a vehicle whose heartbeats were all dropped for 1.5 s leaves the swarm until the next
-            # one: allowed, but rare (p = 0.2^6 per heartbeat at 4 Hz; more when the box stalls)
+            # one: allowed, but rare (p = 0.2^6 per heartbeat at 4 Hz)
             assert np.mean(share) > 0.9, (np.mean(share), _events(gcs, EventKind.LOST))
             loss = float(np.mean(snap.fleet.packet_loss))
             assert 0.1 < loss < 0.3, loss  # measured from sequence gaps
@@ -102,17 +107,23 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
             lossy.loss_rx = lossy.loss_tx = 0.0
             result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
             assert result.ok, result.describe()
+            assert len(clock.members) == 1  # the worker steps on the clock
     finally:
         await worker.stop()
+        await clock.close()
 
 
 async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port_offset: int) -> None:
     offset, k, n = port_offset, 4.0, 6
-    group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k)
-    victim = Worker(n, [n - 1], offset=offset, speed_factor=k)
+    # in lockstep: the killed process stops answering the clock's grants and is dropped from its
+    # barrier after the clock's wall-time wait; the restarted one joins it again
+    clock = LockstepClock(k)
+    await clock.start()
+    group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k, lockstep=clock.address)
+    victim = Worker(n, [n - 1], offset=offset, speed_factor=k, lockstep=clock.address)
     await asyncio.gather(group.start(), victim.start())
     try:
-        async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING) as gcs:
+        async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING, clock=clock) as gcs:
             sysids = await _bring_up(gcs, n)
             await gcs.clock.sleep(3.0)
             since = gcs.link.events_total
@@ -133,8 +144,10 @@ async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port
             assert gcs.fleet().link_ok.all()
             result = await gcs.land_all([s for s in sysids if s != n], wait=True, timeout_s=60.0)
             assert result.ok, result.describe()
+            assert len(clock.members) == 2  # both workers, the restarted one too, step on the clock
     finally:
         await asyncio.gather(group.stop(), victim.stop())
+        await clock.close()
 
 
 async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(port_offset: int) -> None:

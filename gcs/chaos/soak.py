@@ -324,7 +324,12 @@ class _Soak:
                     if t >= cfg.hour_s and (kill_task is None or kill_task.done()):
                         break
                 if kill_task is not None:
-                    rejoined = bool(kill_task.result()) and self.member(self.victim)
+                    # start_swarm's result and the snapshot that shows the new member come by two
+                    # channels: a row that ends as the restart returns waits for the snapshot
+                    # (bounded; a row of 40 s read the victim as gone one tick too early, run 24)
+                    rejoined = bool(kill_task.result()) and await self.until(lambda: self.member(self.victim), 10.0)
+                    if kill_task.result() and not rejoined:
+                        self.notes.append(f"row {hour}: the restarted vehicle did not rejoin the swarm in 10 s")
                 row = self._row(hour, period, killed, rejoined)
                 self.rows.append(row)
                 log.info("soak row %s", asdict(row))

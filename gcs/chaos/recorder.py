@@ -20,7 +20,7 @@ from px4_contract import FlightMode
 __all__ = ["SAFE_MODES", "Recorder", "classify", "closest_pair_m", "fill_outcome", "settle"]
 
 SAFE_MODES = {int(FlightMode.AUTO_LOITER), int(FlightMode.AUTO_LAND), int(FlightMode.AUTO_RTL)}
-_MAX_REPORT_AGE_S = SafetyConfig().max_report_age_s  # how far the safety layer carries a report
+_MAX_REPORT_AGE_S = SafetyConfig().max_report_age_s  # how far the safety layer carries a report, by default
 
 
 def closest_pair_m(pos_ned: np.ndarray) -> float:
@@ -42,8 +42,11 @@ class Recorder:
     velocity (10 Hz reports: under 0.1 s of dead reckoning), the *true* separation."""
 
     def __init__(self, env: Environment, ignore: set[int] | None = None, *,
-                 tap: PositionTapFactory | None = None) -> None:
+                 tap: PositionTapFactory | None = None, max_report_age_s: float = _MAX_REPORT_AGE_S) -> None:
+        """``max_report_age_s``: how far the GCS's safety layer carries a report (its
+        ``SafetyConfig.max_report_age_s``; 0 in a rig without prediction)."""
         self.env = env
+        self.max_report_age_s = max_report_age_s
         self.ignore = ignore or set()
         self.breaches = 0
         self.min_sep = math.inf
@@ -71,7 +74,7 @@ class Recorder:
         m = closest_pair_m(p)
         self.min_sep = min(self.min_sep, m)
         self.breaches += m < self.env.min_separation_m
-        carried = dead_reckon(pos, f.vel_ned[keep], f.position_age_s()[keep], _MAX_REPORT_AGE_S)[ok]
+        carried = dead_reckon(pos, f.vel_ned[keep], f.position_age_s()[keep], self.max_report_age_s)[ok]
         self.view_dr_min_sep = min(self.view_dr_min_sep, closest_pair_m(carried))
         if self.tap is not None:
             self._true_separation(f, keep & ok, snap.t_s)

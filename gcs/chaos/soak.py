@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 COLUMNS = ("hour", "rss_mb", "open_fds", "tick_hz", "late_ticks", "lost_ticks", "unaccounted", "latency_ms_p99",
            "tlog_mb")
 SOAK_TUNING = Tuning(0.5, 1.0, 0.5)
+REJOIN_GRACE_S = 1.0  # simulated seconds a row waits for the restarted vehicle's membership to show
 
 
 @dataclass(frozen=True, slots=True)
@@ -243,6 +244,25 @@ class _Soak:
             return False
         return await self.bring_up([self.victim], ALT_M + self.cfg.n)
 
+    async def _member_again(self, period: _Period) -> bool:
+        """Is the restarted vehicle back in the swarm? start_swarm's result and the snapshot that
+        shows the new member come by two channels, a tick apart: a row that ends as the restart
+        returns waits for the snapshot, at most ``REJOIN_GRACE_S`` of simulated time (a row of 40 s
+        read the victim as gone a tick too early, run 24; a vehicle that takes longer did not
+        rejoin), reading the period's events meanwhile."""
+        snap = self.port.latest()
+        t_end_s = (snap.t_s if snap is not None else 0.0) + REJOIN_GRACE_S
+
+        def settled() -> bool:
+            self._read(period)
+            now = self.port.latest()
+            return self.member(self.victim) or (now is not None and now.t_s >= t_end_s)
+        await self.until(settled, 10.0)  # the wall-time bound only guards a stalled port
+        if self.member(self.victim):
+            return True
+        self.notes.append(f"restarted vehicle not in the swarm {REJOIN_GRACE_S:g} s after its start_swarm")
+        return False
+
     # ---------------------------------------------------------------- the reader
     def _read(self, period: _Period) -> None:
         """Drain the port's events and the ticks' wall times since the last read (the ring holds
@@ -324,12 +344,7 @@ class _Soak:
                     if t >= cfg.hour_s and (kill_task is None or kill_task.done()):
                         break
                 if kill_task is not None:
-                    # start_swarm's result and the snapshot that shows the new member come by two
-                    # channels: a row that ends as the restart returns waits for the snapshot
-                    # (bounded; a row of 40 s read the victim as gone one tick too early, run 24)
-                    rejoined = bool(kill_task.result()) and await self.until(lambda: self.member(self.victim), 10.0)
-                    if kill_task.result() and not rejoined:
-                        self.notes.append(f"row {hour}: the restarted vehicle did not rejoin the swarm in 10 s")
+                    rejoined = bool(kill_task.result()) and await self._member_again(period)
                 row = self._row(hour, period, killed, rejoined)
                 self.rows.append(row)
                 log.info("soak row %s", asdict(row))

@@ -9,6 +9,7 @@ never asserts.
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -32,13 +33,14 @@ def _check_common(o, n: int) -> None:
     position carried by its age, as the safety layer carries it (``view_dr_min_sep_m``), and, where
     the fault taps every report the vehicles sent, on their true separation. The view's raw
     closest pair (``min_sep_m``) is only reported: under loss, or while a starved vehicle process
-    is dropped from the lockstep barrier, a position is as old as the gap (a vehicle unheard for
-    0.4 s is drawn 0.8 m from where it is; F23)."""
+    is dropped from the lockstep barrier, a position is as old as the gap (a vehicle at the
+    swarm's 3 m/s unheard for 0.4 s is drawn 1.2 m from where it is; F23). Finite: a recorder
+    that never saw two vehicles reads inf, which is no separation at all."""
     assert not o.error, o.error
     assert o.unaccounted == 0, _why(o)
-    assert o.extra["view_dr_min_sep_m"] > 0.2, _why(o)
+    assert math.isfinite(o.extra["view_dr_min_sep_m"]) and o.extra["view_dr_min_sep_m"] > 0.2, _why(o)
     if "true_min_sep_m" in o.extra:
-        assert o.extra["true_min_sep_m"] > 0.2, _why(o)
+        assert math.isfinite(o.extra["true_min_sep_m"]) and o.extra["true_min_sep_m"] > 0.2, _why(o)
     assert o.geofence_exits == 0, _why(o)
     assert o.not_safe == 0, _why(o)
     assert o.extra["landed"] == n, _why(o)

@@ -22,8 +22,9 @@ pytestmark = pytest.mark.slow
 async def test_a_short_soak_loses_nothing_and_stays_flat(tmp_path: Path, port_offset: int) -> None:
     # tlogs in 0.1 MB segments under a 5 MB budget: 16 vehicles write ~3 MB a 40-s row (0.19 MB
     # each), so the first row stays under the budget and the budget deletes old segments from the
-    # second row's end on (3, then 21 more in a run here: an all-day run's disk, bounded). With
-    # 0.25 MB segments a vehicle closed one about every 50 s, all 16 together: a row could delete none
+    # second row's end on (in runs here: 0 by the first row's end, 4 by the second's, 22-30 by the
+    # third's: an all-day run's disk, bounded). With 0.25 MB segments a vehicle closed one about
+    # every 50 s, all 16 together: a row could delete none
     segment_mb, budget_mb = 0.1, 5.0
     # the tick log (~1 MB a row) in 0.2 MB segments under 1 MB
     tick_segment_mb, tick_budget_mb = 0.2, 1.0

@@ -67,7 +67,8 @@ async def test_canyon_two_groups_land_in_two_waves_and_a_duplicate_is_flagged(tm
                                                                               port_offset: int) -> None:
     cfg, settings, run_dir = cli.build(_args(tmp_path, port_offset))
     # PX4 disarms a vehicle armed but not taken off within COM_DISARM_PRFLT (10 s of simulated time):
-    # on a loaded box the key presses between arm and take-off can take longer than that at 3x
+    # on a loaded box the key presses between arm and take-off (on wall time) can take longer than
+    # that at the 4x ceiling
     cfg.vehicles = dataclasses.replace(cfg.vehicles, params=(("COM_DISARM_PRFLT", -1.0),))
     assert settings.groups.names == ["south", "north"]
     port = GcsPort(in_lockstep(cfg, port_offset))

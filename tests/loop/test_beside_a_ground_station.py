@@ -106,10 +106,11 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
 
     beating = asyncio.create_task(beat())
     clock = LockstepClock(K)
-    await clock.start()
-    worker = Worker(N, list(range(N)), offset=offset, speed_factor=K, lockstep=clock.address)
-    await worker.start()
+    worker: Worker | None = None
     try:
+        await clock.start()
+        worker = Worker(N, list(range(N)), offset=offset, speed_factor=K, lockstep=clock.address)
+        await worker.start()
         async with Gcs.open(gcs_config(offset, K), params=MILLING, environment=ENV, tuning=TUNING,
                             clock=clock) as gcs:
             assert GCS_REMOTE + offset not in gcs.link.ports
@@ -146,6 +147,9 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
         beating.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await beating
-        await worker.stop()
-        await clock.close()
-        transport.close()
+        try:
+            if worker is not None:
+                await worker.stop()
+        finally:
+            await clock.close()  # also a clock that never started
+            transport.close()

@@ -83,10 +83,11 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
     # on the GCS's lockstep clock (k its ceiling): a stalled box slows the flight instead of
     # starving the vehicles' heartbeats and setpoints in simulated time
     clock = LockstepClock(k)
-    await clock.start()
-    worker = Worker(n, list(range(n)), offset=offset, speed_factor=k, lockstep=clock.address)
-    await worker.start()
+    worker: Worker | None = None
     try:
+        await clock.start()
+        worker = Worker(n, list(range(n)), offset=offset, speed_factor=k, lockstep=clock.address)
+        await worker.start()
         async with Gcs.open(gcs_config(offset, k, command_attempts=6), params=MILLING, environment=ENV, tuning=TUNING,
                             endpoint_factory=lossy, clock=clock) as gcs:
             sysids = await _bring_up(gcs, n)
@@ -109,8 +110,11 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
             assert result.ok, result.describe()
             assert len(clock.members) == 1  # the worker steps on the clock
     finally:
-        await worker.stop()
-        await clock.close()
+        try:
+            if worker is not None:
+                await worker.stop()
+        finally:
+            await clock.close()  # also a clock that never started
 
 
 async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port_offset: int) -> None:
@@ -118,11 +122,13 @@ async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port
     # in lockstep: the killed process stops answering the clock's grants and is dropped from its
     # barrier after the clock's wall-time wait; the restarted one joins it again
     clock = LockstepClock(k)
-    await clock.start()
-    group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k, lockstep=clock.address)
-    victim = Worker(n, [n - 1], offset=offset, speed_factor=k, lockstep=clock.address)
-    await asyncio.gather(group.start(), victim.start())
+    workers: list[Worker] = []
     try:
+        await clock.start()
+        group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k, lockstep=clock.address)
+        victim = Worker(n, [n - 1], offset=offset, speed_factor=k, lockstep=clock.address)
+        workers = [group, victim]
+        await asyncio.gather(group.start(), victim.start())
         async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING, clock=clock) as gcs:
             sysids = await _bring_up(gcs, n)
             await gcs.clock.sleep(3.0)
@@ -146,8 +152,10 @@ async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port
             assert result.ok, result.describe()
             assert len(clock.members) == 2  # both workers, the restarted one too, step on the clock
     finally:
-        await asyncio.gather(group.stop(), victim.stop())
-        await clock.close()
+        try:
+            await asyncio.gather(*(w.stop() for w in workers))
+        finally:
+            await clock.close()  # also a clock that never started
 
 
 async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(port_offset: int) -> None:

@@ -48,7 +48,7 @@ class FlakyHand:
 async def vr_dropout(o: FaultOutcome, rig: Rig, offset: int) -> None:
     async with lockstep_clock(rig) as clock, running_vehicles(rig, offset, clock=clock):
         async with open_gcs(rig, offset, clock=clock) as gcs:
-            rec = Recorder(chaos_environment())
+            rec = Recorder(chaos_environment(), max_report_age_s=gcs.loop.config.safety.max_report_age_s)
             gcs.loop.tick_listeners.append(rec)
             sysids = await bring_up(gcs, None, rig.n)
             t0 = gcs.clock.now()

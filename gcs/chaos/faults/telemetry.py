@@ -26,7 +26,8 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
             # refusal is overridden, as an operator would, so that it can fly with the others
             async with open_gcs(rig, offset, override_preflight=True) as gcs:
                 await peer.start()
-                rec = Recorder(chaos_environment(), ignore={hostile_id})
+                rec = Recorder(chaos_environment(), ignore={hostile_id},
+                               max_report_age_s=gcs.loop.config.safety.max_report_age_s)
                 gcs.loop.tick_listeners.append(rec)
                 phases: list[tuple[float, str]] = []
                 fed_bad: list[str] = []

@@ -34,7 +34,7 @@ async def wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFa
         async with open_gcs(rig, offset, factory, attempts=attempts, clock=clock) as gcs:
             if tap is not None:
                 tap.now = gcs.clock.now
-            rec = Recorder(chaos_environment(), tap=tap)
+            rec = Recorder(chaos_environment(), tap=tap, max_report_age_s=gcs.loop.config.safety.max_report_age_s)
             sysids = await bring_up(gcs, None, rig.n)
             gcs.loop.tick_listeners.append(rec)
             since = gcs.link.events_total
@@ -61,8 +61,8 @@ async def wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFa
             o.extra["offboard_timer_late"] = gcs.link.offboard_late
             if clock is not None:
                 o.extra["lockstep_speed_factor"] = round(clock.achieved_speed_factor(), 2)
-                # vehicle processes dropped from the barrier for not answering a grant in time
-                # (each one flew on its own clock until it answered again)
+                # times a vehicle process was dropped from the barrier for not answering a grant
+                # within the clock's wall-time wait (it is taken back on its late DONE)
                 o.extra["barrier_drops"] = clock.dropped
             o.extra.update(stats())
             o.extra["landed"] = await land(gcs, sysids)

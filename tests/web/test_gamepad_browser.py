@@ -124,9 +124,14 @@ async def test_a_browser_gamepad_moves_the_plane_and_the_swarm_answers(port_offs
                 assert np.allclose(p.normal_ned, [1, 0, 0]) and p.pos_ned[0] - centroid[0] > 3.0
                 assert abs(snap.u_ned[snap.members, 1].mean()) < 0.5 * snap.u_ned[snap.members, 0].mean()
                 # the aids: the right plane drawn, the loop's push as an arrow at the centroid, the HUD
+                # naming a northerly push. N, NE or NW: the HUD's compass point N covers 22.5 deg each
+                # side, while the pull asserted above allows 26.6 deg (east under half of north), and
+                # the swarm moves on between that snapshot and the frame the page draws (run 25 of
+                # docs/reliability.md waited 10 s for 'N ' and failed). 30 s: a liveness bound for
+                # Chromium's software WebGL on a busy box
                 await page.wait_for_function("""() => swarmgcs.scene.getObjectByName('plane-right').visible
                     && swarmgcs.scene.getObjectByName('push-arrow').visible
-                    && document.getElementById('hud-push').textContent.startsWith('N ')""", timeout=10_000)
+                    && /^(N|NE|NW) /.test(document.getElementById('hud-push').textContent)""", timeout=30_000)
                 assert (await page.text_content("#hud-right")).startswith("faces N · w 1.00")
                 SHOT.parent.mkdir(parents=True, exist_ok=True)
                 await page.screenshot(path=str(SHOT))

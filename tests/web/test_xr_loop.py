@@ -48,7 +48,10 @@ async def test_xr_messages_drive_the_loops_planes(stack: Stack):
 
             # clutch released: the weight fades to zero and the plane stays where it was. Every
             # tick's weight is read by a tick listener: it falls no faster than the fade allows
-            # (1 / fade_out_s = 2.5 per s) and passes through values in between
+            # (1 / fade_out_s = 2.5 per s), and so takes at least fade_out_s from full to nothing.
+            # Values in between are seen only when ticks come faster than the fade: this stack's
+            # loop runs on the wall clock, and a starved box put 0.41 s (more than fade_out_s,
+            # 0.4 s) between two ticks, in which the weight went from 1 to 0 (run 25)
             held = p.pos_ned.copy()
             seen: list[tuple[float, float]] = []  # (t_s, weight) per tick
 
@@ -74,8 +77,11 @@ async def test_xr_messages_drive_the_loops_planes(stack: Stack):
                 assert w[0] == 1.0 and w[-1] == 0.0, (what, seen[start:])
                 assert (np.diff(w) <= 0).all(), (what, seen)  # never back up while fading out
                 rate = -np.diff(w) / np.maximum(np.diff(t), 1e-9)
-                assert rate.max() <= 1.0 / WEBXR_CFG["fade_out_s"] + 1e-6, (what, seen)
-                assert ((w > 0.0) & (w < 1.0)).any(), (what, seen)
+                fade_s = WEBXR_CFG["fade_out_s"]
+                assert rate.max() <= 1.0 / fade_s + 1e-6, (what, seen)
+                assert t[-1] - t[0] >= fade_s - 1e-6, (what, seen)  # full to nothing took the fade's time at least
+                if np.diff(t).max() < fade_s:  # ticks faster than the fade: it was seen on its way down
+                    assert ((w > 0.0) & (w < 1.0)).any(), (what, seen)
 
             start = await engaged_tick()
             hand.trigger = 0.0

@@ -16,6 +16,7 @@ import numpy as np
 
 from gcs.frames import GeoPoint
 from gcs.loop import Gcs, GcsConfig, LinkConfig, LoopConfig
+from gcs.loop.lockstep import LockstepClock
 from gcs.loop.vehicles_proc import VehiclesProcess, VehicleSpec
 from gcs.types import CouzinParams, Environment, Tuning, Wall
 from gcs.web.server import WebServerHandle, start_web
@@ -24,7 +25,7 @@ from vr_input import make_source
 from vr_input.webxr import WebXRSource
 
 N_VEHICLES = 16
-SPEED_FACTOR = 1.0  # real time: the most slack for a busy machine's scheduling
+SPEED_FACTOR = 1.0  # real time at most: the most slack for a busy machine's scheduling
 ENV = Environment(ground=True, ceiling_d_m=-40.0, min_separation_m=0.5, walls=(Wall(north_m=80.0, thickness_m=4.0,
                   gap_east_min_m=16.0, gap_east_max_m=24.0),),
                   geofence_min_ned=np.array([-60.0, -60.0, -40.0]), geofence_max_ned=np.array([140.0, 60.0, 0.0]))
@@ -43,6 +44,7 @@ class Stack:
         self.web: WebServerHandle | None = None
         self.source: WebXRSource | None = None
         self.vehicles: VehiclesProcess | None = None
+        self.clock: LockstepClock | None = None
         self.tmp = Path(tempfile.mkdtemp(prefix="swarmgcs-web-test-"))
 
     def call(self, make: Callable[[], Coroutine[Any, Any, Any]], timeout_s: float) -> Any:
@@ -53,17 +55,25 @@ class Stack:
         ref = GeoPoint(DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_amsl_m)
         config = GcsConfig(link=LinkConfig(host="127.0.0.1", port_offset=offset), loop=LoopConfig(seed=0),
                            reference=ref, speed_factor=SPEED_FACTOR)
+        # the loop and the vehicles step on one lockstep clock (SPEED_FACTOR its ceiling): a busy
+        # 2-core machine (Chromium rendering WebGL in software beside us) slows the flight instead
+        # of starving it. On the wall clock a starved loop put 0.41 s between two ticks (the XR
+        # fade test) and its vehicles left OFFBOARD (run 26 of docs/reliability.md). The page's
+        # input still arrives on wall time, and the source dates it so (vr_input/webxr.py)
+        self.clock = LockstepClock(SPEED_FACTOR)
+        await self.clock.start()
         self.gcs = Gcs.open(config, params=CouzinParams(dr_o=6.0, dr_a=14.0), environment=ENV,
-                            tuning=Tuning(2.0, 1.0, 0.5), source=self.source)
+                            tuning=Tuning(2.0, 1.0, 0.5), source=self.source, clock=self.clock)
         await self.gcs.start()
         self.web = await start_web(self.gcs, "127.0.0.1", 0, environment=ENV)
-        # a busy 2-core machine (Chromium rendering WebGL in software beside us) can starve this
-        # process for a second: the vehicles wait 5 s, not PX4's 1 s, before leaving OFFBOARD
+        # the vehicles wait 5 s, not PX4's 1 s, before leaving OFFBOARD (slack kept from before lockstep)
         self.vehicles = VehiclesProcess(VehicleSpec(count=N_VEHICLES, model="point", speed_factor=SPEED_FACTOR,
-                                                    port_offset=offset, params=(("COM_OF_LOSS_T", 5.0),)),
+                                                    port_offset=offset, params=(("COM_OF_LOSS_T", 5.0),),
+                                                    lockstep=self.clock.address),
                                         stderr_path=self.tmp / "vehicles.stderr")
         await self.vehicles.start()
         await self.gcs.wait_for_vehicles(N_VEHICLES, timeout_s=60.0)
+        assert len(self.clock.members) == 1, "the vehicles' process does not step on the clock"
         for verb in (self.gcs.arm_all, lambda: self.gcs.takeoff_all(6.0, timeout_s=60.0), self.gcs.start_swarm):
             result = await verb()
             assert result.ok, f"{result.describe()}; vehicles' stderr: {self.vehicles._stderr_tail()}"
@@ -83,7 +93,11 @@ class Stack:
         return self.call(lambda: self.ensure_swarm(min_members), 40.0)
 
     async def down(self) -> None:
-        await stop_all(self.web, self.gcs, self.vehicles)
+        try:
+            await stop_all(self.web, self.gcs, self.vehicles)
+        finally:
+            if self.clock is not None:
+                await self.clock.close()
 
     def close(self) -> None:
         try:

@@ -73,10 +73,12 @@ class Stack:
                                         stderr_path=self.tmp / "vehicles.stderr")
         await self.vehicles.start()
         await self.gcs.wait_for_vehicles(N_VEHICLES, timeout_s=60.0)
-        assert len(self.clock.members) == 1, "the vehicles' process does not step on the clock"
         for verb in (self.gcs.arm_all, lambda: self.gcs.takeoff_all(6.0, timeout_s=60.0), self.gcs.start_swarm):
             result = await verb()
             assert result.ok, f"{result.describe()}; vehicles' stderr: {self.vehicles._stderr_tail()}"
+        # the vehicles' processes fly on their own clocks until their HELLO is answered, then step on
+        # this one (by now: arm, take-off and OFFBOARD took seconds of it)
+        assert self.clock.members, "the vehicles do not step on the stack's lockstep clock"
 
     async def ensure_swarm(self, min_members: int = N_VEHICLES // 2, timeout_s: float = 30.0) -> int:
         """Bring vehicles that left the swarm (held after an offboard loss) back into it; bounded."""

@@ -252,9 +252,14 @@ def test_mission_mode_is_refused_without_a_mission(port_offset) -> None:
     (4, FlightMode.TERMINATION), (5, FlightMode.AUTO_LAND)])
 def test_an_uploaded_fence_is_enforced_with_gf_action(port_offset, gf_action, mode_after) -> None:
     """Flown north in OFFBOARD at 3 m/s through the north edge of a 15 m fence: the vehicle acts
-    on GF_ACTION by itself (0 none and 1 warning only keep flying)."""
+    on GF_ACTION by itself (0 none and 1 warning only keep flying).
+
+    COM_OF_LOSS_T 5 s, not 1 s: the setpoints come from a client paced on wall time beside
+    vehicles at 5x (test_surface.SPEED), and a 0.2-s stall of this process was a second without setpoints for the
+    vehicle, which then held for offboard loss instead of meeting the fence (runs 23 and 27 of
+    docs/reliability.md). The offboard-loss failsafe has tests of its own."""
     async def body():
-        fleet, client = await start(port_offset, GF_ACTION=gf_action)
+        fleet, client = await start(port_offset, GF_ACTION=gf_action, COM_OF_LOSS_T=5.0)
         stop = asyncio.Event()
         streamer = None
         try:

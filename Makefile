@@ -29,7 +29,8 @@ demo: $(STAMP) $(WEB_STAMP)
 # two pytest workers, a test file each at a time (a file's module fixtures stay in one process);
 # the port blocks and PX4's own ports are held by file locks across processes (tests/conftest.py).
 # Most of the suite waits on vehicles and lockstep clocks rather than the CPU: on 2 cores with a
-# CPU hog on one, 14 min in one process, about 10 min in two (docs/reliability.md, "The suite").
+# CPU hog on one, 14 min in one process, 8-9 min in two (docs/reliability.md, "The suite"; three
+# workers were faster and failed tests that two pass).
 # The files with slow tests go first (tests/conftest.py; --no-loadscope-reorder keeps that order).
 # PYTEST_WORKERS=0 runs it in one process.
 PYTEST_WORKERS ?= 2

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from gcs.chaos.rig import FaultOutcome
+from gcs.chaos.rig import FaultOutcome, chaos_environment
 from gcs.chaos.wire import PositionTapFactory
 from gcs.clock import clock_timeout
 from gcs.link.enums import MavLandedState
@@ -17,7 +17,7 @@ from gcs.safety.filters import SafetyConfig, dead_reckon
 from gcs.types import Environment
 from px4_contract import FlightMode
 
-__all__ = ["SAFE_MODES", "Recorder", "classify", "closest_pair_m", "fill_outcome", "settle"]
+__all__ = ["SAFE_MODES", "Recorder", "classify", "closest_pair_m", "fill_outcome", "recorder_for", "settle"]
 
 SAFE_MODES = {int(FlightMode.AUTO_LOITER), int(FlightMode.AUTO_LAND), int(FlightMode.AUTO_RTL)}
 _MAX_REPORT_AGE_S = SafetyConfig().max_report_age_s  # how far the safety layer carries a report, by default
@@ -110,6 +110,12 @@ class Recorder:
     def member_time_share(self) -> float | None:
         """The members' share of the swarm's simulated flying time (1: everyone, all along)."""
         return self.member_s / self.swarm_s if self.swarm_s > 0 else None
+
+
+def recorder_for(gcs: Gcs, ignore: set[int] | None = None, *, tap: PositionTapFactory | None = None) -> Recorder:
+    """A fault's recorder: the chaos environment, reports carried as far as this GCS's safety
+    layer carries them."""
+    return Recorder(chaos_environment(), ignore, tap=tap, max_report_age_s=gcs.loop.config.safety.max_report_age_s)
 
 
 async def settle(gcs: Gcs, timeout_s: float = 3.0) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.chaos.recorder import Recorder, classify, fill_outcome
-from gcs.chaos.rig import (FaultOutcome, Rig, bring_up, chaos_environment, land, lockstep_clock, loop_failure, open_gcs,
+from gcs.chaos.recorder import classify, fill_outcome, recorder_for
+from gcs.chaos.rig import (FaultOutcome, Rig, bring_up, land, lockstep_clock, loop_failure, open_gcs,
                            running_vehicles)
 from gcs.types import ControllerPair, SwarmView, Tuning, idle_pose
 
@@ -48,7 +48,7 @@ class FlakyHand:
 async def vr_dropout(o: FaultOutcome, rig: Rig, offset: int) -> None:
     async with lockstep_clock(rig) as clock, running_vehicles(rig, offset, clock=clock):
         async with open_gcs(rig, offset, clock=clock) as gcs:
-            rec = Recorder(chaos_environment(), max_report_age_s=gcs.loop.config.safety.max_report_age_s)
+            rec = recorder_for(gcs)
             gcs.loop.tick_listeners.append(rec)
             sysids = await bring_up(gcs, None, rig.n)
             t0 = gcs.clock.now()

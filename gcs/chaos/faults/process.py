@@ -15,7 +15,7 @@ import numpy as np
 from gcs.chaos.logcheck import check_ticks, check_tlog
 from gcs.chaos.procs import gcs_child
 from gcs.chaos.pusher import FencePusher
-from gcs.chaos.recorder import Recorder, classify, fill_outcome
+from gcs.chaos.recorder import classify, fill_outcome, recorder_for
 from gcs.chaos.rig import (ALT_M, REF, FaultOutcome, Rig, bring_up, chaos_environment, fixed_lockstep_address, land,
                            lockstep_clock, open_gcs, running_vehicles)
 from gcs.chaos.wire import CommandSpyFactory
@@ -33,7 +33,7 @@ async def vehicle_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
         victim_worker = workers[-1]
         victim = rig.n
         async with open_gcs(rig, offset, clock=clock) as gcs:
-            rec = Recorder(chaos_environment(), max_report_age_s=gcs.loop.config.safety.max_report_age_s)
+            rec = recorder_for(gcs)
             gcs.loop.tick_listeners.append(rec)
             sysids = await bring_up(gcs, None, rig.n)
             t0 = gcs.clock.now()
@@ -132,7 +132,7 @@ async def gcs_kill(o: FaultOutcome, rig: Rig, offset: int) -> None:
                 o.extra["airborne_after_kill"] = int((f.pos_ned[:, 2] < -2.0).sum())
                 o.unaccounted = len(state["unaccounted"])
                 o.not_safe = len(state["not_safe"])
-                rec = Recorder(chaos_environment(), ignore={victim}, max_report_age_s=gcs.loop.config.safety.max_report_age_s)  # the pushed one is outside on purpose
+                rec = recorder_for(gcs, {victim})  # the pushed one is outside on purpose
                 gcs.loop.tick_listeners.append(rec)
                 r = await gcs.start_swarm([s for s in range(1, rig.n + 1) if s != victim])
                 o.extra["resume"] = r.describe()

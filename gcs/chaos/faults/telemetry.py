@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.chaos.scripted_peer import ScriptedPeer
-from gcs.chaos.recorder import Recorder, classify, fill_outcome, settle
-from gcs.chaos.rig import REF, FaultOutcome, Rig, bring_up, chaos_environment, land, open_gcs, running_vehicles
+from gcs.chaos.recorder import classify, fill_outcome, recorder_for, settle
+from gcs.chaos.rig import REF, FaultOutcome, Rig, bring_up, land, open_gcs, running_vehicles
 from gcs.loop import LoopSnapshot
 
 __all__ = ["bad_telemetry"]
@@ -26,8 +26,7 @@ async def bad_telemetry(o: FaultOutcome, rig: Rig, offset: int) -> None:
             # refusal is overridden, as an operator would, so that it can fly with the others
             async with open_gcs(rig, offset, override_preflight=True) as gcs:
                 await peer.start()
-                rec = Recorder(chaos_environment(), ignore={hostile_id},
-                               max_report_age_s=gcs.loop.config.safety.max_report_age_s)
+                rec = recorder_for(gcs, {hostile_id})
                 gcs.loop.tick_listeners.append(rec)
                 phases: list[tuple[float, str]] = []
                 fed_bad: list[str] = []

@@ -7,8 +7,8 @@ from collections.abc import Awaitable, Callable
 
 import numpy as np
 
-from gcs.chaos.recorder import Recorder, classify, fill_outcome, settle
-from gcs.chaos.rig import FaultOutcome, Rig, bring_up, chaos_environment, land, lockstep_clock, open_gcs, running_vehicles
+from gcs.chaos.recorder import classify, fill_outcome, recorder_for, settle
+from gcs.chaos.rig import FaultOutcome, Rig, bring_up, land, lockstep_clock, open_gcs, running_vehicles
 from gcs.chaos.wire import (
     DelayEndpointFactory,
     DuplicateEndpointFactory,
@@ -34,7 +34,7 @@ async def wire_fault(o: FaultOutcome, rig: Rig, offset: int, factory: EndpointFa
         async with open_gcs(rig, offset, factory, attempts=attempts, clock=clock) as gcs:
             if tap is not None:
                 tap.now = gcs.clock.now
-            rec = Recorder(chaos_environment(), tap=tap, max_report_age_s=gcs.loop.config.safety.max_report_age_s)
+            rec = recorder_for(gcs, tap=tap)
             sysids = await bring_up(gcs, None, rig.n)
             gcs.loop.tick_listeners.append(rec)
             since = gcs.link.events_total

@@ -105,51 +105,47 @@ async def test_sixteen_vehicles_fly_while_a_second_gcs_holds_the_gcs_port(port_o
             await asyncio.sleep(0.5 / K)  # pacing a sender: 2 Hz of simulated time at the ceiling, more when slower
 
     beating = asyncio.create_task(beat())
-    clock = LockstepClock(K)
-    worker: Worker | None = None
     try:
-        await clock.start()
-        worker = Worker(N, list(range(N)), offset=offset, speed_factor=K, lockstep=clock.address)
-        await worker.start()
-        async with Gcs.open(gcs_config(offset, K), params=MILLING, environment=ENV, tuning=TUNING,
-                            clock=clock) as gcs:
-            assert GCS_REMOTE + offset not in gcs.link.ports
-            sysids = await gcs.wait_for_vehicles(N, timeout_s=30.0)
-            assert sysids == list(range(1, N + 1))
-            for step in (gcs.arm_all, lambda: gcs.takeoff_all(8.0, separation_m=1.0), gcs.start_swarm):
-                result = await step()
-                assert result.ok, result.describe()
-            since = gcs.link.events_total
-            qgc.reset_counts()
-            members: list[int] = []
-            gcs.loop.tick_listeners.append(lambda snap, out: members.append(int(snap.members.sum())))
-            fly_s = 15.0
-            await gcs.clock.sleep(fly_s)
-            # swarmgcs: every vehicle in the swarm all along, none lost, no sequence gaps
-            snap = gcs.snapshot()
-            assert snap is not None
-            assert min(members) == N, (min(members), gcs.events(since)[0])
-            lost = [e for e in gcs.events(since)[0] if e.kind in (EventKind.LOST, EventKind.OFFBOARD_LOST)]
-            assert not lost, lost
-            assert snap.fleet.link_ok.all() and float(snap.fleet.packet_loss.max()) == 0.0, snap.fleet.packet_loss
-            # the second GCS: every vehicle's heartbeat and position, at the GCS link's rates
-            # (HEARTBEAT 1 Hz, positions 4 + 4 Hz of simulated time), no sequence gap
-            assert sorted(qgc.heartbeats) == sysids, qgc.heartbeats
-            assert sorted(qgc.positions) == sysids, qgc.positions
-            assert min(qgc.heartbeats.values()) >= 0.5 * fly_s, qgc.heartbeats
-            assert min(qgc.positions.values()) >= 0.5 * 8 * fly_s, qgc.positions
-            assert sum(qgc.lost.values()) == 0, qgc.lost
-            assert qgc.commands_seen == 0  # swarmgcs talks on the API links only
-            assert len(clock.members) == 1  # the worker steps on the clock
-            result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
-            assert result.ok, result.describe()
+        async with LockstepClock(K) as clock:
+            worker = Worker(N, list(range(N)), offset=offset, speed_factor=K, lockstep=clock.address)
+            try:
+                await worker.start()
+                async with Gcs.open(gcs_config(offset, K), params=MILLING, environment=ENV, tuning=TUNING,
+                                    clock=clock) as gcs:
+                    assert GCS_REMOTE + offset not in gcs.link.ports
+                    sysids = await gcs.wait_for_vehicles(N, timeout_s=30.0)
+                    assert sysids == list(range(1, N + 1))
+                    for step in (gcs.arm_all, lambda: gcs.takeoff_all(8.0, separation_m=1.0), gcs.start_swarm):
+                        result = await step()
+                        assert result.ok, result.describe()
+                    since = gcs.link.events_total
+                    qgc.reset_counts()
+                    members: list[int] = []
+                    gcs.loop.tick_listeners.append(lambda snap, out: members.append(int(snap.members.sum())))
+                    fly_s = 15.0
+                    await gcs.clock.sleep(fly_s)
+                    # swarmgcs: every vehicle in the swarm all along, none lost, no sequence gaps
+                    snap = gcs.snapshot()
+                    assert snap is not None
+                    assert min(members) == N, (min(members), gcs.events(since)[0])
+                    lost = [e for e in gcs.events(since)[0] if e.kind in (EventKind.LOST, EventKind.OFFBOARD_LOST)]
+                    assert not lost, lost
+                    assert snap.fleet.link_ok.all() and float(snap.fleet.packet_loss.max()) == 0.0, snap.fleet.packet_loss
+                    # the second GCS: every vehicle's heartbeat and position, at the GCS link's rates
+                    # (HEARTBEAT 1 Hz, positions 4 + 4 Hz of simulated time), no sequence gap
+                    assert sorted(qgc.heartbeats) == sysids, qgc.heartbeats
+                    assert sorted(qgc.positions) == sysids, qgc.positions
+                    assert min(qgc.heartbeats.values()) >= 0.5 * fly_s, qgc.heartbeats
+                    assert min(qgc.positions.values()) >= 0.5 * 8 * fly_s, qgc.positions
+                    assert sum(qgc.lost.values()) == 0, qgc.lost
+                    assert qgc.commands_seen == 0  # swarmgcs talks on the API links only
+                    assert len(clock.members) == 1  # the worker steps on the clock
+                    result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
+                    assert result.ok, result.describe()
+            finally:
+                await worker.stop()
     finally:
         beating.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await beating
-        try:
-            if worker is not None:
-                await worker.stop()
-        finally:
-            await clock.close()  # also a clock that never started
-            transport.close()
+        transport.close()

@@ -82,80 +82,68 @@ async def test_twenty_percent_packet_loss_keeps_everyone_in_offboard(port_offset
     lossy = SeededLossEndpointFactory(loss_rx=0.0, loss_tx=0.0, seed=7)
     # on the GCS's lockstep clock (k its ceiling): a stalled box slows the flight instead of
     # starving the vehicles' heartbeats and setpoints in simulated time
-    clock = LockstepClock(k)
-    worker: Worker | None = None
-    try:
-        await clock.start()
+    async with LockstepClock(k) as clock:
         worker = Worker(n, list(range(n)), offset=offset, speed_factor=k, lockstep=clock.address)
-        await worker.start()
-        async with Gcs.open(gcs_config(offset, k, command_attempts=6), params=MILLING, environment=ENV, tuning=TUNING,
-                            endpoint_factory=lossy, clock=clock) as gcs:
-            sysids = await _bring_up(gcs, n)
-            lossy.loss_rx = lossy.loss_tx = 0.2
-            share: list[float] = []
-            gcs.loop.tick_listeners.append(lambda snap, out: share.append(float(snap.members.mean())))
-            await gcs.clock.sleep(20.0)
-            snap = gcs.snapshot()
-            assert snap is not None
-            assert not _events(gcs, EventKind.OFFBOARD_LOST), gcs.events()[0]
-            assert snap.fleet.in_offboard.all(), snap.fleet.custom_mode
-            # a vehicle whose heartbeats were all dropped for 1.5 s leaves the swarm until the next
-            # one: allowed, but rare (p = 0.2^6 per heartbeat at 4 Hz)
-            assert np.mean(share) > 0.9, (np.mean(share), _events(gcs, EventKind.LOST))
-            loss = float(np.mean(snap.fleet.packet_loss))
-            assert 0.1 < loss < 0.3, loss  # measured from sequence gaps
-            assert lossy.dropped_rx > 100 and lossy.dropped_tx > 100
-            lossy.loss_rx = lossy.loss_tx = 0.0
-            result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
-            assert result.ok, result.describe()
-            assert len(clock.members) == 1  # the worker steps on the clock
-    finally:
         try:
-            if worker is not None:
-                await worker.stop()
+            await worker.start()
+            async with Gcs.open(gcs_config(offset, k, command_attempts=6), params=MILLING, environment=ENV, tuning=TUNING,
+                                endpoint_factory=lossy, clock=clock) as gcs:
+                sysids = await _bring_up(gcs, n)
+                lossy.loss_rx = lossy.loss_tx = 0.2
+                share: list[float] = []
+                gcs.loop.tick_listeners.append(lambda snap, out: share.append(float(snap.members.mean())))
+                await gcs.clock.sleep(20.0)
+                snap = gcs.snapshot()
+                assert snap is not None
+                assert not _events(gcs, EventKind.OFFBOARD_LOST), gcs.events()[0]
+                assert snap.fleet.in_offboard.all(), snap.fleet.custom_mode
+                # a vehicle whose heartbeats were all dropped for 1.5 s leaves the swarm until the next
+                # one: allowed, but rare (p = 0.2^6 per heartbeat at 4 Hz)
+                assert np.mean(share) > 0.9, (np.mean(share), _events(gcs, EventKind.LOST))
+                loss = float(np.mean(snap.fleet.packet_loss))
+                assert 0.1 < loss < 0.3, loss  # measured from sequence gaps
+                assert lossy.dropped_rx > 100 and lossy.dropped_tx > 100
+                lossy.loss_rx = lossy.loss_tx = 0.0
+                result = await gcs.land_all(sysids, wait=True, timeout_s=120.0)
+                assert result.ok, result.describe()
+                assert len(clock.members) == 1  # the worker steps on the clock
         finally:
-            await clock.close()  # also a clock that never started
+            await worker.stop()
 
 
 async def test_killed_vehicle_is_reported_lost_and_seen_again_after_restart(port_offset: int) -> None:
     offset, k, n = port_offset, 4.0, 6
     # in lockstep: the killed process stops answering the clock's grants and is dropped from its
     # barrier after the clock's wall-time wait; the restarted one joins it again
-    clock = LockstepClock(k)
-    workers: list[Worker] = []
-    try:
-        await clock.start()
+    async with LockstepClock(k) as clock:
         group = Worker(n, list(range(n - 1)), offset=offset, speed_factor=k, lockstep=clock.address)
         victim = Worker(n, [n - 1], offset=offset, speed_factor=k, lockstep=clock.address)
-        workers = [group, victim]
-        await asyncio.gather(group.start(), victim.start())
-        async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING, clock=clock) as gcs:
-            sysids = await _bring_up(gcs, n)
-            await gcs.clock.sleep(3.0)
-            since = gcs.link.events_total
-            victim.kill()
-            t_kill = gcs.clock.now()
-            lost = await gcs.link.wait_for_event(lambda e: e.kind == EventKind.LOST and e.sysid == n, 5.0,
-                                                 since=since)
-            assert lost.t_s - t_kill <= 2.0
-            await gcs.clock.sleep(2.0)
-            snap = gcs.snapshot()
-            assert snap is not None and n in snap.left
-            others = snap.fleet.sysid != n
-            assert snap.members[others].all() and snap.fleet.in_offboard[others].all()
-            await victim.stop()
-            since = gcs.link.events_total
-            await victim.start()
-            await gcs.link.wait_for_event(lambda e: e.kind == EventKind.REGAINED and e.sysid == n, 10.0, since=since)
-            assert gcs.fleet().link_ok.all()
-            result = await gcs.land_all([s for s in sysids if s != n], wait=True, timeout_s=60.0)
-            assert result.ok, result.describe()
-            assert len(clock.members) == 2  # both workers, the restarted one too, step on the clock
-    finally:
         try:
-            await asyncio.gather(*(w.stop() for w in workers))
+            await asyncio.gather(group.start(), victim.start())
+            async with Gcs.open(gcs_config(offset, k), params=MILLING, environment=ENV, tuning=TUNING, clock=clock) as gcs:
+                sysids = await _bring_up(gcs, n)
+                await gcs.clock.sleep(3.0)
+                since = gcs.link.events_total
+                victim.kill()
+                t_kill = gcs.clock.now()
+                lost = await gcs.link.wait_for_event(lambda e: e.kind == EventKind.LOST and e.sysid == n, 5.0,
+                                                     since=since)
+                assert lost.t_s - t_kill <= 2.0
+                await gcs.clock.sleep(2.0)
+                snap = gcs.snapshot()
+                assert snap is not None and n in snap.left
+                others = snap.fleet.sysid != n
+                assert snap.members[others].all() and snap.fleet.in_offboard[others].all()
+                await victim.stop()
+                since = gcs.link.events_total
+                await victim.start()
+                await gcs.link.wait_for_event(lambda e: e.kind == EventKind.REGAINED and e.sysid == n, 10.0, since=since)
+                assert gcs.fleet().link_ok.all()
+                result = await gcs.land_all([s for s in sysids if s != n], wait=True, timeout_s=60.0)
+                assert result.ok, result.describe()
+                assert len(clock.members) == 2  # both workers, the restarted one too, step on the clock
         finally:
-            await clock.close()  # also a clock that never started
+            await asyncio.gather(group.stop(), victim.stop())
 
 
 async def test_stopping_the_gcs_makes_vehicles_fail_safe_within_com_of_loss_t(port_offset: int) -> None:
